@@ -1,0 +1,294 @@
+"""Compiled (numba) kernels of the body unit.
+
+One function, :func:`joint_forces`, is called by Exudyn's
+``ObjectKinematicTree.forceUserFunction`` at *every* RK4 stage. It returns the
+generalized force vector of all 15 tree coordinates:
+
+* limb PD torques, Eq. (4):       u_ij = -kappa_ij (theta_ij - theta*_ij) - sigma_ij dtheta_ij
+* passive waist, Eqs. (A6), (8):   u_w  = -kappa_w theta_w - sigma_w dtheta_w
+* ground reaction, Eqs. (A8), (A9): lambda_i = -K_TL (r_i - r*_i) - D_TL rdot_i while r_i3 <= 0,
+  mapped to generalized forces by J_i^T lambda_i (J_i = d r_i / d q, the tip Jacobian;
+  this is the minimal-coordinate form of Eq. A9).
+
+The kinematics below reproduce Exudyn's KinematicTree convention for a tree
+with identity joint transformations: the frame of joint k is its parent's frame
+translated by ``offset[k]`` (in parent coordinates), then moved by the joint
+(translation along, or rotation about, the joint's local x/y/z axis).  Tip
+positions are checked against Exudyn's own link outputs in
+tests/test_body_kinematics.py to 1e-12.
+
+Layout of the packed arrays (built in model.py):
+
+``I`` (int64):   [0:15) joint type (0,1,2 prismatic x,y,z; 3,4,5 revolute x,y,z),
+                 [15:30) parent (-1 = base), [30:34) tip link, [34:38) hip link
+``G`` (float64): [0:45) joint offsets (15x3), [45:57) tip local positions (4x3),
+                 [57:60) base offset
+``S`` (float64): state/parameters changed between steps, see ``S_*`` offsets.
+"""
+from __future__ import annotations
+
+import numpy as np
+import numba
+
+NQ = 15
+NTIP = 4
+
+# offsets in S
+S_KP = 0            # 15 P gains (root: 0, waist: kappa_w, limbs: kappa_ij)
+S_KD = 15           # 15 D gains
+S_QREF = 30         # 15 targets (root 0, waist 0, limbs theta*_ij)
+S_K = 45            # K_TL diag (3)
+S_D = 48            # D_TL diag (3)
+S_ANCHOR = 51       # 4x3 anchors r*_i
+S_ASET = 63         # 4 flags: anchor set (1.0) or not (0.0)
+S_CONTACT_ON = 67   # 1.0: contact model active
+S_LEN = 68
+
+# offsets in G
+G_OFF = 0
+G_TIP = 45
+G_BASE = 57
+G_LEN = 60
+
+
+@numba.njit(cache=True, inline="always")
+def _rot_mul(R, axis, c, s, out):
+    """out = R * Rot_axis(angle)  (c = cos, s = sin)."""
+    for r in range(3):
+        a0 = R[r, 0]
+        a1 = R[r, 1]
+        a2 = R[r, 2]
+        if axis == 0:
+            out[r, 0] = a0
+            out[r, 1] = a1 * c + a2 * s
+            out[r, 2] = -a1 * s + a2 * c
+        elif axis == 1:
+            out[r, 0] = a0 * c - a2 * s
+            out[r, 1] = a1
+            out[r, 2] = a0 * s + a2 * c
+        else:
+            out[r, 0] = a0 * c + a1 * s
+            out[r, 1] = -a0 * s + a1 * c
+            out[r, 2] = a2
+
+
+@numba.njit(cache=True)
+def frames(q, I, G, Rs, os_, axes):
+    """Forward kinematics: rotation Rs[k] (3x3) and origin os_[k] of every joint frame,
+    and the world direction axes[k] of each joint axis."""
+    for k in range(NQ):
+        jt = I[k]
+        p = I[NQ + k]
+        ax = jt % 3
+        # parent frame
+        if p < 0:
+            for r in range(3):
+                for c in range(3):
+                    Rs[k, r, c] = 1.0 if r == c else 0.0
+                os_[k, r] = G[G_BASE + r]
+            # pre-joint rotation = identity
+            for r in range(3):
+                os_[k, r] += G[G_OFF + 3 * k + r]
+                axes[k, r] = 1.0 if r == ax else 0.0
+        else:
+            for r in range(3):
+                acc = os_[p, r]
+                for c in range(3):
+                    acc += Rs[p, r, c] * G[G_OFF + 3 * k + c]
+                os_[k, r] = acc
+                axes[k, r] = Rs[p, r, ax]
+            for r in range(3):
+                for c in range(3):
+                    Rs[k, r, c] = Rs[p, r, c]
+        if jt < 3:
+            for r in range(3):
+                os_[k, r] += axes[k, r] * q[k]
+        else:
+            cq = np.cos(q[k])
+            sq = np.sin(q[k])
+            _rot_mul(Rs[k], ax, cq, sq, Rs[k])  # row-wise, safe in place
+
+
+@numba.njit(cache=True)
+def tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J):
+    """Tip positions pos[i], velocities vel[i] and Jacobians J[i] (3 x 15), world frame."""
+    frames(q, I, G, Rs, os_, axes)
+    for i in range(NTIP):
+        L = I[2 * NQ + i]
+        for r in range(3):
+            acc = os_[L, r]
+            for c in range(3):
+                acc += Rs[L, r, c] * G[G_TIP + 3 * i + c]
+            pos[i, r] = acc
+        for k in range(NQ):
+            for r in range(3):
+                J[i, r, k] = 0.0
+        k = L
+        while k >= 0:
+            if I[k] < 3:
+                for r in range(3):
+                    J[i, r, k] = axes[k, r]
+            else:
+                dx = pos[i, 0] - os_[k, 0]
+                dy = pos[i, 1] - os_[k, 1]
+                dz = pos[i, 2] - os_[k, 2]
+                J[i, 0, k] = axes[k, 1] * dz - axes[k, 2] * dy
+                J[i, 1, k] = axes[k, 2] * dx - axes[k, 0] * dz
+                J[i, 2, k] = axes[k, 0] * dy - axes[k, 1] * dx
+            k = I[NQ + k]
+        for r in range(3):
+            acc = 0.0
+            for k in range(NQ):
+                acc += J[i, r, k] * qt[k]
+            vel[i, r] = acc
+
+
+@numba.njit(cache=True)
+def contact_forces(pos, vel, S, update_anchor, lam):
+    """Eq. (A8) for the four tips; lam[i] = force on tip i from the ground (world).
+
+    Anchor rule: if the tip is at/below the ground (z <= 0) and has no anchor,
+    the anchor r*_i is set to the tip position of this evaluation (only if
+    ``update_anchor``; that is the case at every RK stage, so the anchor is the
+    position at the first stage at which the tip is found below ground).  The
+    anchor is cleared by :func:`end_of_step` when the end-of-step tip is above
+    the ground."""
+    on = S[S_CONTACT_ON] > 0.5
+    for i in range(NTIP):
+        if on and pos[i, 2] <= 0.0:
+            if S[S_ASET + i] < 0.5:
+                if update_anchor:
+                    for r in range(3):
+                        S[S_ANCHOR + 3 * i + r] = pos[i, r]
+                    S[S_ASET + i] = 1.0
+                    for r in range(3):
+                        lam[i, r] = -S[S_D + r] * vel[i, r]
+                else:
+                    for r in range(3):
+                        lam[i, r] = -S[S_D + r] * vel[i, r]
+            else:
+                for r in range(3):
+                    lam[i, r] = (-S[S_K + r] * (pos[i, r] - S[S_ANCHOR + 3 * i + r])
+                                 - S[S_D + r] * vel[i, r])
+        else:
+            for r in range(3):
+                lam[i, r] = 0.0
+
+
+@numba.njit(cache=True)
+def joint_forces(q, qt, I, G, S, W, out):
+    """Generalized force on all 15 coordinates at one RK stage (Eqs. 4, A6, A8, A9).
+
+    W is a float64 work array (see model.py: work layout)."""
+    Rs = W[0:135].reshape((NQ, 3, 3))
+    os_ = W[135:180].reshape((NQ, 3))
+    axes = W[180:225].reshape((NQ, 3))
+    pos = W[225:237].reshape((NTIP, 3))
+    vel = W[237:249].reshape((NTIP, 3))
+    lam = W[249:261].reshape((NTIP, 3))
+    J = W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ))
+    # Eq. (4) / Eq. (A6): PD about the targets (root gains are 0, waist target 0)
+    for k in range(NQ):
+        out[k] = -S[S_KP + k] * (q[k] - S[S_QREF + k]) - S[S_KD + k] * qt[k]
+    if S[S_CONTACT_ON] > 0.5:
+        tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J)
+        contact_forces(pos, vel, S, True, lam)
+        # Eq. (A9) in minimal coordinates: Q += J^T lambda
+        for i in range(NTIP):
+            if lam[i, 0] != 0.0 or lam[i, 1] != 0.0 or lam[i, 2] != 0.0:
+                for k in range(NQ):
+                    out[k] += J[i, 0, k] * lam[i, 0] + J[i, 1, k] * lam[i, 1] + J[i, 2, k] * lam[i, 2]
+    return out
+
+
+W_LEN = 261 + NTIP * 3 * NQ
+
+
+@numba.njit(cache=True)
+def end_of_step(q, qt, I, G, S, W, Y):
+    """After a completed step: clear anchors of tips above ground and fill the flat
+    output array Y (see model.py Y_* layout).  Returns 0 if fine, 1 NaN, 2 fall."""
+    Rs = W[0:135].reshape((NQ, 3, 3))
+    os_ = W[135:180].reshape((NQ, 3))
+    axes = W[180:225].reshape((NQ, 3))
+    pos = W[225:237].reshape((NTIP, 3))
+    vel = W[237:249].reshape((NTIP, 3))
+    lam = W[249:261].reshape((NTIP, 3))
+    J = W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ))
+    status = 0
+    for k in range(NQ):
+        if not (np.isfinite(q[k]) and np.isfinite(qt[k])):
+            status = 1
+    if status == 1:
+        return 1
+    tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J)
+    # ground force at the end-of-step state, with the anchors used during the step
+    contact_forces(pos, vel, S, False, lam)
+    for i in range(NTIP):
+        if pos[i, 2] > 0.0:
+            S[S_ASET + i] = 0.0
+    # layout: 0:15 q, 15:30 qt, 30:34 contact, 34:46 tip, 46:58 grf, 58:62 hip z,
+    #         62:66 slip, 66 v_x, 67 rear body origin z (waist joint), 68 min body z
+    for k in range(NQ):
+        Y[k] = q[k]
+        Y[NQ + k] = qt[k]
+    for i in range(NTIP):
+        c = 1.0 if (pos[i, 2] <= 0.0 and S[S_CONTACT_ON] > 0.5) else 0.0
+        Y[30 + i] = c
+        for r in range(3):
+            Y[34 + 3 * i + r] = pos[i, r]
+            Y[46 + 3 * i + r] = lam[i, r]
+        hl = I[2 * NQ + NTIP + i]
+        Y[58 + i] = os_[hl, 2]
+        if c > 0.5 and S[S_ASET + i] > 0.5:
+            dx = pos[i, 0] - S[S_ANCHOR + 3 * i]
+            dy = pos[i, 1] - S[S_ANCHOR + 3 * i + 1]
+            Y[62 + i] = np.sqrt(dx * dx + dy * dy)
+        else:
+            Y[62 + i] = 0.0
+    Y[66] = qt[0]
+    Y[67] = os_[6, 2]
+    return 0
+
+
+Y_LEN = 68
+
+
+@numba.njit(cache=True)
+def energy(q, qt, I, G, COM, MASS, INERTIA, gvec, S, W):
+    """Kinetic + gravitational + PD-spring energy (contact excluded), for tests.
+
+    COM (15x3) link COM in link frame, MASS (15), INERTIA (15x3x3) about COM in
+    link frame.  PD springs: 0.5 kappa (q - q_ref)^2 (conservative when sigma = 0)."""
+    Rs = W[0:135].reshape((NQ, 3, 3))
+    os_ = W[135:180].reshape((NQ, 3))
+    axes = W[180:225].reshape((NQ, 3))
+    frames(q, I, G, Rs, os_, axes)
+    # link angular velocity and COM velocity by chain accumulation
+    om = np.zeros((NQ, 3))
+    vo = np.zeros((NQ, 3))  # velocity of frame origin
+    E = 0.0
+    for k in range(NQ):
+        p = I[NQ + k]
+        if p < 0:
+            w = np.zeros(3)
+            v = np.zeros(3)
+        else:
+            w = om[p].copy()
+            d = os_[k] - os_[p]
+            v = vo[p] + np.cross(om[p], d)
+        if I[k] < 3:
+            v = v + axes[k] * qt[k]
+        else:
+            w = w + axes[k] * qt[k]
+        om[k] = w
+        vo[k] = v
+        m = MASS[k]
+        rc = Rs[k] @ COM[k]
+        vc = v + np.cross(w, rc)
+        Iw = Rs[k] @ INERTIA[k] @ Rs[k].T
+        E += 0.5 * m * (vc @ vc) + 0.5 * (w @ (Iw @ w))
+        E -= m * (gvec @ (os_[k] + rc))
+    for k in range(NQ):
+        E += 0.5 * S[S_KP + k] * (q[k] - S[S_QREF + k]) ** 2
+    return E

@@ -1,0 +1,103 @@
+"""Parameters of the two-body quadruped (paper Table I plus documented choices).
+
+See docs/body.md for the physical reason behind every default.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+LIMBS = (1, 2, 3, 4)          # 1 RF, 2 LF, 3 RH, 4 LH (docs/controller-contract.md)
+JOINTS = (1, 2)               # 1 hip pitch, 2 knee pitch
+
+
+def joint_names(prefix: str) -> list[str]:
+    return [f"{prefix}_{i}_{j}" for i in LIMBS for j in JOINTS]
+
+
+@dataclass
+class BodyParams:
+    # ---- fixed: geometry and mass (Table I and documented choices) ----------
+    m_body: float = 1.0          # kg, each of front and rear body (Table I)
+    body_length: float = 0.10    # m (Table I)
+    body_width: float = 0.10     # m (Table I)
+    body_height: float = 0.04    # m, our choice (not in Table I); only enters the box inertia
+    m_upper: float = 0.1         # kg (Table I)
+    m_lower: float = 0.1         # kg (Table I)
+    l_upper: float = 0.08        # m (Table I)
+    l_lower: float = 0.08        # m (Table I)
+    link_radius: float = 0.005   # m, links are solid cylinders of this radius (inertia only)
+    hip_z: float = 0.0           # m, hip height above the body COM plane (hips at the corners)
+    waist_z: float = 0.0         # m, waist-axis height above the body COM plane
+    gravity: float = 9.81        # m/s^2, along -z
+    # ---- initial posture (fixed) ---------------------------------------------
+    hip_height0: float = 0.14    # m, initial hip height above ground; default tips touch ground
+    stance_depth0: float = 0.14  # m, initial tip depth below the hip (2-link IK, tip under hip)
+    # ---- tunable -------------------------------------------------------------
+    f: float = 3.0               # Hz, waist natural frequency, Eq. (8)
+    zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
+    kappa_leg: float = 100.0     # N m/rad, shared limb P gain, Eq. (4)
+    sigma_leg: float = 0.3       # N m s/rad, shared limb D gain, Eq. (4)
+    K_TL_x: float = 3.0e4        # N/m, Eq. (A8)
+    K_TL_y: float = 3.0e4
+    K_TL_z: float = 3.0e4
+    D_TL_x: float = 300.0        # N s/m, Eq. (A8)
+    D_TL_y: float = 300.0
+    D_TL_z: float = 300.0
+    contact_on: float = 1.0      # 1: ground contact active, 0: off (tests, benchmark)
+    fall_height: float = 0.02    # m, StepFailed('fall') if a hip or a body origin is below this
+    # per-joint gains / initial angles: NaN = use kappa_leg / sigma_leg / IK posture
+    joint: dict = field(default_factory=dict)
+
+    FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
+             "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
+             "hip_height0", "stance_depth0")
+    TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
+               "D_TL_x", "D_TL_y", "D_TL_z", "contact_on", "fall_height")
+
+    # ---- derived --------------------------------------------------------------
+    def kappa(self, i: int, j: int) -> float:
+        v = self.joint.get(f"kappa_{i}_{j}", math.nan)
+        return self.kappa_leg if math.isnan(v) else v
+
+    def sigma(self, i: int, j: int) -> float:
+        v = self.joint.get(f"sigma_{i}_{j}", math.nan)
+        return self.sigma_leg if math.isnan(v) else v
+
+    def standing_angles(self) -> tuple[float, float]:
+        """2-link IK: tip straight below the hip at depth stance_depth0, knee forward
+        (theta2 > 0, contract convention)."""
+        d, l1, l2 = self.stance_depth0, self.l_upper, self.l_lower
+        c2 = (d * d - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        c2 = min(1.0, max(-1.0, c2))
+        t2 = math.acos(c2)
+        # tip x = -l1 sin t1 - l2 sin(t1+t2) = 0
+        t1 = -math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+        return t1, t2
+
+    def theta0(self, i: int, j: int) -> float:
+        v = self.joint.get(f"theta0_{i}_{j}", math.nan)
+        return self.standing_angles()[j - 1] if math.isnan(v) else v
+
+
+def check_value(name: str, value: float) -> str | None:
+    """Return an error message for a bad parameter value, else None."""
+    positive = {"m_body", "m_upper", "m_lower", "body_length", "body_width", "body_height",
+                "l_upper", "l_lower", "link_radius", "f", "stance_depth0"}
+    nonneg = {"zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
+              "D_TL_x", "D_TL_y", "D_TL_z", "gravity", "fall_height"}
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return f"parameter '{name}' must be a number, got {value!r}"
+    if math.isnan(v) and not name.startswith(("kappa_", "sigma_", "theta0_")):
+        return f"parameter '{name}' must not be NaN"
+    if math.isinf(v):
+        return f"parameter '{name}' must be finite, got {v}"
+    if name in positive and not v > 0:
+        return f"parameter '{name}' must be > 0, got {v}"
+    if (name in nonneg or name.startswith(("kappa_", "sigma_"))) and v < 0:
+        return f"parameter '{name}' must be >= 0, got {v}"
+    if name == "contact_on" and v not in (0.0, 1.0):
+        return f"parameter '{name}' must be 0 or 1, got {v}"
+    return None

@@ -1,0 +1,245 @@
+"""FmuUnit: any FMI 2.0 co-simulation FMU as a :class:`cosim.unit.Unit`.
+
+fmpy is the thin layer that mirrors the C API; this module is the friendly
+layer above it. Set-up calls go through fmpy (which raises on any status worse
+than warning) and are re-raised as :class:`UnitError` naming the call and the
+FMU's own log lines. The per-step hot path calls the raw ctypes functions that
+fmpy loaded, with argument arrays prebuilt once, and checks the status inline.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from .unit import (Causality, Getter, Setter, StepFailed, Unit, UnitError, UnitState, Variability,
+                   Variable, VarType)
+
+_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+_WARNING = 1
+
+
+class FmuLoadError(UnitError):
+    """The file is missing, not an FMU, or not an FMI 2.0 co-simulation FMU."""
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+_EXTRACTED: dict[str, Path] = {}
+
+
+def extract_once(path: Path, digest: str) -> Path:
+    """Extract an FMU once per process and content hash (workers reuse it across runs)."""
+    if digest in _EXTRACTED and _EXTRACTED[digest].is_dir():
+        return _EXTRACTED[digest]
+    root = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
+    root.mkdir(parents=True, exist_ok=True)
+    target = root / digest[:24]
+    if not (target / "modelDescription.xml").is_file():
+        tmp = Path(tempfile.mkdtemp(dir=root, prefix=".x-"))
+        with zipfile.ZipFile(path) as z:
+            z.extractall(tmp)
+        try:
+            os.replace(tmp, target)  # atomic: another process may race us
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+    _EXTRACTED[digest] = target
+    return target
+
+
+def read_fmu_description(path: str | os.PathLike, unit_name: str = "fmu"):
+    """Read and check modelDescription.xml; raise FmuLoadError naming the file."""
+    import fmpy
+
+    p = Path(path)
+    if not p.is_file():
+        raise FmuLoadError(unit_name, "load", f"FMU file not found: {p}")
+    if not zipfile.is_zipfile(p):
+        raise FmuLoadError(unit_name, "load", f"{p} is not an FMU (not a zip archive)")
+    with zipfile.ZipFile(p) as z:
+        if "modelDescription.xml" not in z.namelist():
+            raise FmuLoadError(unit_name, "load", f"{p} is not an FMU (no modelDescription.xml)")
+    try:
+        md = fmpy.read_model_description(str(p), validate=False)
+    except Exception as e:  # fmpy raises plain exceptions for malformed XML
+        raise FmuLoadError(unit_name, "load", f"{p}: cannot read modelDescription.xml: {e}") from None
+    return md
+
+
+def variables_from_description(md) -> dict[str, Variable]:
+    out: dict[str, Variable] = {}
+    for v in md.modelVariables:
+        if v.type not in ("Real", "Float64", "Boolean", "Integer", "Int32"):
+            continue  # strings etc. are not exchanged
+        t = {"Real": VarType.REAL, "Float64": VarType.REAL, "Boolean": VarType.BOOLEAN}.get(v.type, VarType.INTEGER)
+        start = v.start
+        if start is not None:
+            if t is VarType.REAL:
+                start = float(start)
+            elif t is VarType.BOOLEAN:
+                start = start in ("true", "1", True)
+            else:
+                start = int(start)
+        out[v.name] = Variable(
+            name=v.name, vr=int(v.valueReference), type=t,
+            causality=Causality(v.causality or "local"),
+            variability=Variability(v.variability or "continuous"),
+            unit=v.unit or (v.declaredType.unit if v.declaredType is not None and v.declaredType.unit else "") or "",
+            start=start, description=v.description or "")
+    return out
+
+
+class FmuUnit(Unit):
+    """An FMI 2.0 co-simulation FMU, loaded through fmpy."""
+
+    def __init__(self, path: str | os.PathLike, name: str = "controller", logging_on: bool = False):
+        super().__init__(name)
+        from fmpy import fmi2
+
+        self.path = Path(path)
+        self.model_description = md = read_fmu_description(self.path, name)
+        if md.fmiVersion != "2.0":
+            raise FmuLoadError(name, "load", f"{self.path}: FMI version {md.fmiVersion} is not supported "
+                                             f"(need FMI 2.0 co-simulation)")
+        if md.coSimulation is None:
+            raise FmuLoadError(name, "load", f"{self.path} is a model-exchange-only FMU; "
+                                             f"a co-simulation FMU is needed")
+        self.sha256 = sha256_file(self.path)
+        self.guid = md.guid
+        self._vars = variables_from_description(md)
+        self.log: list[str] = []
+        self._pending_params: dict[str, float] = {}
+
+        unzip = extract_once(self.path, self.sha256)
+        try:
+            self._fmu = fmi2.FMU2Slave(guid=md.guid, unzipDirectory=str(unzip),
+                                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as e:
+            raise FmuLoadError(name, "load", f"{self.path}: cannot load the binary: {e}") from None
+
+        def _logger(env, instance, status, category, message):
+            lbl = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            self.log.append(f"[{lbl}] {message.decode('utf-8', 'replace')}")
+
+        self._callbacks = fmi2.fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(_logger)
+        self._callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+        self._callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:  # pragma: no cover - the proxy only formats varargs
+            pass
+        self._call("instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on))
+        self._instantiated = True
+        f = self._fmu._functions
+        self._c = self._fmu.component
+        self._do_step = f["fmi2DoStep"]
+        self._raw = {VarType.REAL: (f["fmi2GetReal"], f["fmi2SetReal"], ctypes.c_double),
+                     VarType.BOOLEAN: (f["fmi2GetBoolean"], f["fmi2SetBoolean"], ctypes.c_int),
+                     VarType.INTEGER: (f["fmi2GetInteger"], f["fmi2SetInteger"], ctypes.c_int)}
+
+    @property
+    def variables(self) -> Mapping[str, Variable]:
+        return self._vars
+
+    def _call(self, call: str, fn):
+        n0 = len(self.log)
+        try:
+            return fn()
+        except Exception as e:
+            msgs = "; ".join(self.log[n0:]) or str(e)
+            raise UnitError(self.name, call, f"{self.path.name}: {msgs}") from None
+
+    # ---- lifecycle -----------------------------------------------------
+    def _set_parameters_impl(self, values: dict[str, float]) -> None:
+        if self.state is UnitState.INSTANTIATED:
+            self._pending_params.update(values)  # applied in initialisation mode
+            return
+        for name, value in values.items():
+            self._set_one(name, value)
+
+    def _set_one(self, name: str, value) -> None:
+        v = self._vars[name]
+        if v.type is VarType.REAL:
+            self._call(f"fmi2SetReal({name})", lambda: self._fmu.setReal([v.vr], [float(value)]))
+        elif v.type is VarType.BOOLEAN:
+            self._call(f"fmi2SetBoolean({name})", lambda: self._fmu.setBoolean([v.vr], [bool(value)]))
+        else:
+            self._call(f"fmi2SetInteger({name})", lambda: self._fmu.setInteger([v.vr], [int(value)]))
+
+    def _initialize_impl(self, step_size: float) -> None:
+        self._h = step_size
+        self._call("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=0.0))
+        # Start values of fixed parameters are set before initialisation mode (FMI 2.0, 4.2.4);
+        # tunable ones may also be set there.
+        for name, value in self._pending_params.items():
+            self._set_one(name, value)
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def _step_impl(self) -> None:
+        st = self._do_step(self._c, self.n * self._h, self._h, 1)
+        if st > _WARNING:
+            raise StepFailed(self.name, "fmu-error",
+                             f"fmi2DoStep at t={self.n * self._h:.4f} s returned {_STATUS[st] if st < 6 else st}"
+                             + ("; " + "; ".join(self.log[-3:]) if self.log else ""))
+
+    def _terminate_impl(self) -> None:
+        if getattr(self, "_instantiated", False):
+            try:
+                self._fmu.terminate()
+            except Exception:
+                pass
+            try:
+                self._fmu.freeInstance()
+            except Exception:
+                pass
+            self._instantiated = False
+
+    def __del__(self):
+        try:
+            self._terminate_impl()
+        except Exception:
+            pass
+
+    # ---- hot path ------------------------------------------------------
+    def _arrays(self, vs: list[Variable], buf: np.ndarray):
+        n = len(vs)
+        vr = (ctypes.c_uint * n)(*[v.vr for v in vs])
+        get, set_, ctype = self._raw[vs[0].type] if vs else self._raw[VarType.REAL]
+        ptr = buf.ctypes.data_as(ctypes.POINTER(ctype))
+        return n, vr, get, set_, ptr
+
+    def _make_getter_impl(self, vs: list[Variable], out: np.ndarray) -> Getter:
+        n, vr, get, _, ptr = self._arrays(vs, out)
+        c, name, unit = self._c, vs[0].name if vs else "", self.name
+
+        def getter() -> None:
+            if get(c, vr, n, ptr) > _WARNING:
+                raise UnitError(unit, "fmi2Get", f"failed reading {n} variables starting at '{name}'")
+        getter._keep = (vr, ptr, out)  # keep ctypes objects alive with the closure
+        return getter
+
+    def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray) -> Setter:
+        n, vr, _, set_, ptr = self._arrays(vs, buf)
+        c, name, unit = self._c, vs[0].name if vs else "", self.name
+
+        def setter() -> None:
+            if set_(c, vr, n, ptr) > _WARNING:
+                raise UnitError(unit, "fmi2Set", f"failed setting {n} variables starting at '{name}'")
+        setter._keep = (vr, ptr, buf)
+        return setter

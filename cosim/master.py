@@ -1,0 +1,237 @@
+"""The master algorithm: a fixed macro step, Gauss-Seidel or Jacobi, observers.
+
+Delay semantics (h = macro step, units in the system's order, e.g. body then controller):
+
+* Gauss-Seidel (default). For macro step n -> n+1 each unit in turn takes its
+  inputs, steps, and publishes its outputs before the next unit steps. The
+  controller therefore sees the body's contacts of t_{n+1} (no delay), and the
+  body steps t_n -> t_{n+1} with the targets the controller computed at t_n:
+  a delay of one macro step on the controller -> body path only.
+* Jacobi. Every unit steps t_n -> t_{n+1} from the outputs of t_n; each
+  direction of the loop sees a delay of one macro step.
+
+The loop allocates no numpy arrays: every exchange goes through buffers bound
+once in :meth:`Master.initialize`; where a source's outputs map one-to-one onto
+a destination's inputs the getter writes straight into the setter's buffer.
+"""
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .system import System
+from .unit import StepFailed, Unit, UnitError, VarType
+
+
+class Scheme(str, enum.Enum):
+    GAUSS_SEIDEL = "gauss-seidel"
+    JACOBI = "jacobi"
+
+
+class RunStatus(str, enum.Enum):
+    OK = "ok"
+    FAILED = "failed"
+
+
+class StopRun(Exception):
+    """Raised by an observer to end a run early; ``status`` says whether that is a success."""
+
+    def __init__(self, reason: str, status: RunStatus = RunStatus.OK):
+        self.reason, self.status = reason, status
+        super().__init__(reason)
+
+
+@dataclass
+class RunResult:
+    status: RunStatus
+    reason: str
+    steps: int
+    wall_time_s: float
+    step_size_s: float
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.steps * self.step_size_s
+
+
+class Observer:
+    """Watches a run. ``period`` > 0: ``on_period`` is called every ``period`` steps (after the step).
+
+    ``step_hook()`` returns a zero-argument callable run after every macro step, or None; keep it cheap.
+    """
+
+    period: int = 0
+
+    def on_start(self, master: "Master") -> None: ...
+    def step_hook(self, master: "Master") -> Callable[[], None] | None: return None
+    def on_period(self, master: "Master") -> None: ...
+    def on_end(self, master: "Master", result: RunResult) -> None: ...
+
+
+_CONVERT = {
+    "bool_to_real": lambda src, dst: np.copyto(dst, src, casting="unsafe"),
+    "int_to_real": lambda src, dst: np.copyto(dst, src, casting="unsafe"),
+    "bool_to_int": lambda src, dst: np.copyto(dst, src, casting="unsafe"),
+    "int_to_bool": lambda src, dst: np.copyto(dst, src != 0, casting="unsafe"),
+    "real_to_bool": lambda src, dst: np.copyto(dst, src > 0.5, casting="unsafe"),
+}
+
+
+@dataclass
+class _Group:
+    unit: str
+    type: VarType
+    names: list[str] = field(default_factory=list)
+
+
+class Master:
+    """Steps a validated :class:`System` with a fixed macro step ``step_size`` (s)."""
+
+    def __init__(self, system: System, step_size: float = 1e-4, scheme: Scheme | str = Scheme.GAUSS_SEIDEL,
+                 observers: Sequence[Observer] = ()):
+        self.system = system
+        self.h = float(step_size)
+        self.scheme = Scheme(scheme)
+        self.observers = list(observers)
+        self.n = 0
+        self._ready = False
+
+    @property
+    def time(self) -> float:
+        return self.n * self.h
+
+    @property
+    def units(self) -> dict[str, Unit]:
+        return self.system.units
+
+    # ---- binding ---------------------------------------------------------
+    def initialize(self) -> None:
+        """Initialise every unit, bind the exchange buffers and propagate the initial outputs."""
+        self.system.validate()
+        for name in self.system.order:
+            self.units[name].initialize(self.h)
+        src_groups: dict[tuple[str, VarType], _Group] = {}
+        dst_groups: dict[tuple[str, VarType], _Group] = {}
+        for c in self.system.connections:
+            s = self.units[c.src_unit].variable(c.src_var)
+            d = self.units[c.dst_unit].variable(c.dst_var)
+            g = src_groups.setdefault((c.src_unit, s.type), _Group(c.src_unit, s.type))
+            if c.src_var not in g.names:
+                g.names.append(c.src_var)
+            dst_groups.setdefault((c.dst_unit, d.type), _Group(c.dst_unit, d.type)).names.append(c.dst_var)
+
+        self._setters: dict[str, list] = {u: [] for u in self.system.order}
+        self._getters: dict[str, list] = {u: [] for u in self.system.order}
+        self._copies: dict[str, list] = {u: [] for u in self.system.order}
+        dst_bufs = {}
+        for key, g in dst_groups.items():
+            setter, buf = self.units[g.unit].make_setter(g.names)
+            self._setters[g.unit].append(setter)
+            dst_bufs[key] = buf
+        for key, g in src_groups.items():
+            conns = [c for c in self.system.connections if (c.src_unit, self.units[c.src_unit].variable(c.src_var).type) == key]
+            dkeys = {(c.dst_unit, self.units[c.dst_unit].variable(c.dst_var).type) for c in conns}
+            share = None
+            if len(dkeys) == 1 and all(c.convert is None for c in conns):
+                dk = next(iter(dkeys))
+                dg = dst_groups[dk]
+                if len(conns) == len(dg.names) == len(g.names) and \
+                        [c.dst_var for c in conns] == dg.names and [c.src_var for c in conns] == g.names:
+                    share = dst_bufs[dk]
+            getter, sbuf = self.units[g.unit].make_getter(g.names, out=share)
+            self._getters[g.unit].append(getter)
+            if share is not None:
+                continue
+            for dk in dkeys:
+                dg = dst_groups[dk]
+                sel = [c for c in conns if (c.dst_unit, self.units[c.dst_unit].variable(c.dst_var).type) == dk]
+                sidx = np.array([g.names.index(c.src_var) for c in sel], dtype=np.intp)
+                didx = np.array([dg.names.index(c.dst_var) for c in sel], dtype=np.intp)
+                conv = sel[0].convert
+                self._copies[g.unit].append(self._copy_op(sbuf, sidx, dst_bufs[dk], didx, conv))
+        # Propagate initial outputs so every unit starts from its partners' values at t = 0.
+        for u in self.system.order:
+            for op in self._getters[u] + self._copies[u]:
+                op()
+        self._ready = True
+
+    @staticmethod
+    def _copy_op(src: np.ndarray, sidx: np.ndarray, dst: np.ndarray, didx: np.ndarray, conv: str | None):
+        tmp_src = np.empty(len(sidx), dtype=src.dtype)
+        tmp_dst = np.empty(len(didx), dtype=dst.dtype)
+        whole = np.array_equal(didx, np.arange(len(dst)))
+        fn = _CONVERT[conv] if conv else None
+
+        def op():
+            np.take(src, sidx, out=tmp_src)
+            if fn is None:
+                if whole:
+                    dst[:] = tmp_src
+                else:
+                    dst[didx] = tmp_src
+            else:
+                fn(tmp_src, tmp_dst)
+                dst[didx] = tmp_dst
+        return op
+
+    def _ops(self) -> list[Callable[[], None]]:
+        order = self.system.order
+        if self.scheme is Scheme.GAUSS_SEIDEL:
+            ops = []
+            for u in order:
+                ops += self._setters[u] + [self.units[u].step] + self._getters[u] + self._copies[u]
+        else:
+            ops = [op for u in order for op in self._setters[u] + [self.units[u].step]]
+            ops += [op for u in order for op in self._getters[u] + self._copies[u]]
+        return ops
+
+    # ---- running ---------------------------------------------------------
+    def run(self, n_steps: int) -> RunResult:
+        """Advance ``n_steps`` macro steps (or until an observer stops or a unit fails)."""
+        if not self._ready:
+            self.initialize()
+        ops = self._ops()
+        for ob in self.observers:
+            ob.on_start(self)
+        hooks = [h for h in (ob.step_hook(self) for ob in self.observers) if h is not None]
+        ops += hooks
+        periodic = [ob for ob in self.observers if ob.period > 0]
+        status, reason = RunStatus.OK, "completed"
+        end = self.n + int(n_steps)
+        t0 = time.perf_counter()
+        try:
+            while self.n < end:
+                stop = end
+                for ob in periodic:
+                    stop = min(stop, (self.n // ob.period + 1) * ob.period)
+                while self.n < stop:
+                    for op in ops:
+                        op()
+                    self.n += 1
+                for ob in periodic:
+                    if self.n % ob.period == 0:
+                        ob.on_period(self)
+        except StopRun as e:
+            status, reason = e.status, e.reason
+            self.n = min(u.n for u in self.units.values())
+        except StepFailed as e:
+            status, reason = RunStatus.FAILED, f"{e.reason}: {e}"
+            self.n = min(u.n for u in self.units.values())
+        except UnitError as e:
+            status, reason = RunStatus.FAILED, f"unit-error: {e}"
+            self.n = min(u.n for u in self.units.values())
+        except (ArithmeticError, RuntimeError, ValueError) as e:
+            status, reason = RunStatus.FAILED, f"error: {type(e).__name__}: {e}"
+            self.n = min(u.n for u in self.units.values())
+        result = RunResult(status, reason, self.n, time.perf_counter() - t0, self.h)
+        for ob in self.observers:
+            ob.on_end(self, result)
+        return result
+
+    def terminate(self) -> None:
+        for u in self.units.values():
+            u.terminate()
