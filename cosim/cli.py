@@ -1,0 +1,146 @@
+"""The `cosim` command line. Bad input exits non-zero with one clear message, never a traceback."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+class CliError(Exception):
+    pass
+
+
+def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
+    if out:
+        return Path(out)
+    return Path("results") / (study_path.stem + ("-quick" if quick else ""))
+
+
+def cmd_run(a) -> int:
+    from .execution import run_study
+    from .study import load_study
+    study = load_study(a.study, quick=a.quick)
+    _validate(study)
+    out = _out_dir(Path(a.study), a.out, a.quick)
+    store = run_study(study, out, progress=not a.no_progress)
+    runs = store.read("runs")
+    n_fail = int((runs["status"] != "ok").sum()) if len(runs) else 0
+    print(f"{len(runs)} run(s) in {out}: {len(runs) - n_fail} ok, {n_fail} failed")
+    if a.report:
+        from .report import write_report
+        print(f"report: {write_report(out)}")
+    return 0
+
+
+def _validate(study) -> list[str]:
+    """Everything short of running: FMU present and loadable, connections, parameters, initialisation."""
+    from .runner import build_system, ensure_fmu
+    from .master import Master
+    fmu = ensure_fmu(study)
+    lines = []
+    for spec in study.runs():
+        system = build_system(spec.config, fmu, source=str(study.path))
+        m = Master(system, spec.config["step_size_s"], spec.config["scheme"])
+        try:
+            m.initialize()
+        finally:
+            m.terminate()
+        lines.append(spec.run_id)
+    return lines
+
+
+def cmd_validate(a) -> int:
+    from .study import load_study
+    study = load_study(a.study, quick=a.quick)
+    ids = _validate(study)
+    print(f"{a.study}: valid ({study.kind}, {len(ids)} run(s), controller {study.fmu_path()})")
+    return 0
+
+
+def cmd_inspect(a) -> int:
+    from .fmu_unit import read_fmu_description, variables_from_description
+    md = read_fmu_description(a.fmu)
+    vs = variables_from_description(md)
+    print(f"{a.fmu}: FMI {md.fmiVersion}, model '{md.modelName}', GUID {md.guid}")
+    print(f"  co-simulation: {'yes' if md.coSimulation else 'no'}; model exchange: "
+          f"{'yes' if md.modelExchange else 'no'}")
+    w = max((len(n) for n in vs), default=4)
+    print(f"  {'name':<{w}}  {'type':<7} {'causality':<19} {'variability':<11} {'unit':<8} start")
+    for v in sorted(vs.values(), key=lambda v: (v.causality.value, v.name)):
+        print(f"  {v.name:<{w}}  {v.type.value:<7} {v.causality.value:<19} {v.variability.value:<11} "
+              f"{v.unit:<8} {'' if v.start is None else v.start}")
+    return 0
+
+
+def cmd_fmu_build(a) -> int:
+    from cpg_component.build import build_fmu
+    from .paths import fmus_dir
+    out = Path(a.out) if a.out else fmus_dir()
+    path = build_fmu(out_dir=out, name=a.name)
+    print(path)
+    return 0
+
+
+def cmd_report(a) -> int:
+    from .report import write_report
+    print(write_report(a.dir, a.output))
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
+                                "Exudyn body + controller FMU, studies, reports.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
+                       "folder are kept and not recomputed.")
+    r.add_argument("study", help="study TOML file")
+    r.add_argument("--out", help="output folder (default results/<study>)")
+    r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
+    r.add_argument("--report", action="store_true", help="write report.html when done")
+    r.add_argument("--no-progress", action="store_true", help="no progress output")
+    r.set_defaults(fn=cmd_run)
+    v = sub.add_parser("validate", help="check a study without running it",
+                       description="Parse the study, build/load the controller FMU, check every connection "
+                                   "and parameter, and initialise the units once.")
+    v.add_argument("study")
+    v.add_argument("--quick", action="store_true", help="check the [quick] variant")
+    v.set_defaults(fn=cmd_validate)
+    i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface.")
+    i.add_argument("fmu")
+    i.set_defaults(fn=cmd_inspect)
+    f = sub.add_parser("fmu", help="FMU tools", description="Build the built-in controller FMUs.")
+    fs = f.add_subparsers(dest="fmu_cmd", required=True)
+    b = fs.add_parser("build", help="build the phase-resetting CPG FMU from its C sources",
+                      description="Generate modelDescription.xml and the value-reference table, compile with "
+                                  "strict warnings, and write fmus/<name>.fmu (sources included).")
+    b.add_argument("--name", default="PhaseResetCPG", help="FMU to build (default PhaseResetCPG)")
+    b.add_argument("--out", help="output folder (default fmus/)")
+    b.set_defaults(fn=cmd_fmu_build)
+    rp = sub.add_parser("report", help="write an HTML report of an output folder",
+                        description="Write a self-contained HTML report (figures and tables).")
+    rp.add_argument("dir")
+    rp.add_argument("--output", help="HTML path (default DIR/report.html)")
+    rp.set_defaults(fn=cmd_report)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .fmu_unit import FmuLoadError
+    from .study import StudyError
+    from .system import ValidationError
+    from .unit import UnitError
+    args = parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError) as e:
+        print(f"cosim: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("cosim: interrupted; completed runs are saved, rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
