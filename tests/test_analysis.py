@@ -1,0 +1,77 @@
+"""Gait analysis on synthetic event tables whose answers are known."""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import analysis
+from cosim.observers import _detect_landings
+
+
+def synthetic_events(delta13_seq, period=0.4, beta=0.75, run_id="r"):
+    """Limb-3 landings every `period` s with the given Δ13 sequence, plus the other limbs."""
+    rows = []
+    for k, d in enumerate(delta13_seq):
+        t = 1.0 + k * period
+        for limb, off in ((1, 0.0), (2, 0.5), (3, 0.0), (4, 0.5)):
+            tl = t + off * period
+            rows.append({"run_id": run_id, "t": tl, "limb": limb, "delta_13": d, "delta_12": math.pi,
+                         "delta_34": math.pi, "t_prev_land": tl - period,
+                         "t_prev_liftoff": tl - period + beta * period})
+    return pd.DataFrame(rows)
+
+
+def test_convergence_detects_settled_and_drifting():
+    settled = np.r_[np.linspace(2.0, 3.1, 10), np.full(12, 3.1) + 0.01 * np.sin(np.arange(12))]
+    c = analysis.convergence(settled, n_strides=10, tol=0.05)
+    assert c.converged and abs(c.value - 3.1) < 0.02
+    drifting = np.linspace(3.1, 2.0, 30)
+    assert not analysis.convergence(drifting, 10, 0.05).converged
+    assert not analysis.convergence(settled[:5], 10, 0.05).converged  # too few strides
+
+
+def test_convergence_is_circular_near_zero():
+    x = np.array([6.25, 0.02, 6.27, 0.01] * 4)
+    c = analysis.convergence(x, 10, 0.1)
+    assert c.converged and (c.value < 0.05 or c.value > 2 * math.pi - 0.05)
+
+
+@pytest.mark.parametrize("d,label", [(3.1, "trot"), (3.14, "trot"), (2.7, "walk"), (0.6, "pace"),
+                                     (1.9, "other"), (5.0, "other"), (3.1 + 2 * math.pi, "trot")])
+def test_gait_labels_follow_the_papers_values(d, label):
+    assert analysis.gait_label(d) == label
+
+
+def test_gait_label_thresholds_are_configurable():
+    assert analysis.gait_label(1.57, {"walk": (1.2, 2.0)}) == "walk"
+
+
+def test_duty_factor_and_stride_frequency_from_contacts():
+    ev = synthetic_events([3.1] * 20, period=0.4, beta=0.75)
+    st = analysis.stride_table(ev)
+    assert np.allclose(st["duty_factor"], 0.75) and np.allclose(st["stride_frequency_hz"], 2.5)
+    s = analysis.gait_summary(ev)
+    assert s.loc[0, "gait"] == "trot" and abs(s.loc[0, "duty_factor"] - 0.75) < 1e-9
+
+
+def test_footprint_intervals_are_stances():
+    ev = synthetic_events([3.1] * 5, period=0.4, beta=0.75)
+    iv = analysis.footprint_intervals(ev)
+    assert np.allclose(iv["end"] - iv["start"], 0.3)
+
+
+def test_landing_detector_ignores_chatter_and_grazing():
+    """Lift-off chatter and a graze 5 ms into swing give no landing; the real touchdown gives one."""
+    min_off = 200  # 20 ms at h = 0.1 ms
+    seq = [1] * 50 + [0, 1, 0, 1, 1, 0] + [0] * 50 + [1] * 3 + [0] * 400 + [1] * 100
+    prev = np.ones(1, np.int64); off = np.zeros(1, np.int64); fall = np.full(1, -1, np.int64)
+    hits, falls = [], []
+    for n, c in enumerate(seq):
+        m = _detect_landings(np.array([c], np.int32), prev, off, fall, n, min_off)
+        if m:
+            hits.append(n)
+            falls.append(int(fall[0]))
+    land = len(seq) - 100
+    assert hits == [land]
+    assert falls == [50 + 6 + 50 + 3]  # the last falling edge before the landing is the lift-off
