@@ -1,0 +1,101 @@
+"""FmuUnit: loading errors name the file; the raw ctypes hot path matches fmpy's checked calls."""
+import math
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim.fmu_unit import FmuLoadError, FmuUnit
+from cosim.system import System, quadruped_connections
+from cosim.mock import MockUnit
+from cosim.unit import StepFailed, UnitError, UnitStateError, VarType
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FmuLoadError, match="not found") as e:
+        FmuUnit(tmp_path / "nope.fmu")
+    assert "nope.fmu" in str(e.value)
+
+
+def test_not_an_fmu(tmp_path):
+    p = tmp_path / "text.fmu"
+    p.write_text("hello")
+    with pytest.raises(FmuLoadError, match="not an FMU"):
+        FmuUnit(p)
+    z = tmp_path / "empty.fmu"
+    with zipfile.ZipFile(z, "w") as f:
+        f.writestr("readme.txt", "x")
+    with pytest.raises(FmuLoadError, match="no modelDescription.xml"):
+        FmuUnit(z)
+
+
+def rewrite_md(src, dst, fn):
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = fn(data.decode()).encode()
+            zo.writestr(item, data)
+
+
+def test_model_exchange_only_fmu_is_refused(cpg_fmu, tmp_path):
+    import re
+    me = tmp_path / "me.fmu"
+
+    def to_me(xml):
+        xml = re.sub(r"<CoSimulation([^>]*?)(/?)>", r"<ModelExchange\1\2>", xml)
+        return xml.replace("</CoSimulation>", "</ModelExchange>")
+    rewrite_md(cpg_fmu, me, to_me)
+    with pytest.raises(FmuLoadError, match="model-exchange-only"):
+        FmuUnit(me)
+
+
+def test_fmu_missing_a_contract_variable_fails_validation(cpg_fmu, tmp_path):
+    import re
+    bad = tmp_path / "bad.fmu"
+    rewrite_md(cpg_fmu, bad, lambda xml: xml.replace('name="contact_3"', 'name="touch_3"'))
+    u = FmuUnit(bad, "controller")
+    body = MockUnit("body", inputs={f"theta_ref_{i}_{j}": VarType.REAL for i in range(1, 5) for j in (1, 2)},
+                    outputs={f"contact_{i}": VarType.BOOLEAN for i in range(1, 5)})
+    p = System({"body": body, "controller": u}, quadruped_connections(), source="study.toml").problems()
+    assert any("'controller' has no variable 'contact_3'" in m and "study.toml" in m for m in p)
+    u.terminate()
+
+
+def test_raw_getters_and_setters_match_fmpy(cpg_fmu):
+    u = FmuUnit(cpg_fmu, "controller")
+    u.set_parameters({"phi0_1": 1.0, "phi0_2": 1.0 + math.pi, "phi0_3": 4.0, "phi0_4": 4.0 - math.pi})
+    u.initialize(1e-4)
+    get_ph, ph = u.make_getter([f"phase_{i}" for i in range(1, 5)])
+    set_c, c = u.make_setter([f"contact_{i}" for i in range(1, 5)])
+    assert c.dtype == np.int32 and ph.dtype == np.float64
+    for _ in range(100):
+        set_c()
+        u.step()
+    get_ph()
+    vrs = [u.variable(f"phase_{i}").vr for i in range(1, 5)]
+    assert np.array_equal(ph, np.array(u._fmu.getReal(vrs)))
+    assert u.n == 100 and abs(u.time - 0.01) < 1e-15
+    u.terminate()
+
+
+def test_bad_parameter_is_reported_naming_it(cpg_fmu):
+    u = FmuUnit(cpg_fmu, "controller")
+    u.set_parameters({"T_st": -0.3})
+    with pytest.raises(UnitError) as e:
+        u.initialize(1e-4)
+    assert "T_st" in str(e.value)
+    u.terminate()
+
+
+def test_unknown_and_fixed_parameters(cpg_fmu):
+    u = FmuUnit(cpg_fmu, "controller")
+    with pytest.raises(UnitError, match="no variable named 'T_stance'"):
+        u.set_parameters({"T_stance": 0.3})
+    u.initialize(1e-4)
+    with pytest.raises(UnitError, match="fixed"):
+        u.set_parameters({"phi0_1": 0.3})
+    u.terminate()
+    with pytest.raises(UnitStateError):
+        u.step()
