@@ -137,6 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError) as e:
         print(f"cosim: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # e.g. `cosim inspect X | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("cosim: interrupted; completed runs are saved, rerun the same command to resume", file=sys.stderr)
         return 130
