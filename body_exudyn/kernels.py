@@ -42,7 +42,8 @@ S_D = 48            # D_TL diag (3)
 S_ANCHOR = 51       # 4x3 anchors r*_i
 S_ASET = 63         # 4 flags: anchor set (1.0) or not (0.0)
 S_CONTACT_ON = 67   # 1.0: contact model active
-S_LEN = 68
+S_FALL = 68         # fall_height (m)
+S_LEN = 69
 
 # offsets in G
 G_OFF = 0
@@ -147,25 +148,31 @@ def tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J):
 def contact_forces(pos, vel, S, update_anchor, lam):
     """Eq. (A8) for the four tips; lam[i] = force on tip i from the ground (world).
 
-    Anchor rule: if the tip is at/below the ground (z <= 0) and has no anchor,
-    the anchor r*_i is set to the tip position of this evaluation (only if
-    ``update_anchor``; that is the case at every RK stage, so the anchor is the
-    position at the first stage at which the tip is found below ground).  The
-    anchor is cleared by :func:`end_of_step` when the end-of-step tip is above
-    the ground."""
+    Anchor rule: if the tip is at/below the ground (z <= 0) and has no anchor, the
+    anchor r*_i is set (only if ``update_anchor``, i.e. at every RK stage) from this
+    evaluation: the touchdown point on the ground plane, r* = r - v z/v_z (the tip
+    path linearly back-extrapolated to z = 0; r* = (x, y, 0) if v_z >= 0).  So the
+    anchor is fixed at the first RK stage that finds the tip below ground, and is
+    nearly independent of where in the step that stage lies.  The anchor is cleared
+    by :func:`end_of_step` when the end-of-step tip is above the ground."""
     on = S[S_CONTACT_ON] > 0.5
     for i in range(NTIP):
         if on and pos[i, 2] <= 0.0:
             if S[S_ASET + i] < 0.5:
+                # touchdown point r*: the tip path back-extrapolated to the ground plane,
+                # r* = r - v s with s = z / v_z (time since the crossing); r*_z = 0
+                vz = vel[i, 2]
+                s = pos[i, 2] / vz if vz < 0.0 else 0.0
+                ax_ = pos[i, 0] - vel[i, 0] * s
+                ay_ = pos[i, 1] - vel[i, 1] * s
                 if update_anchor:
-                    for r in range(3):
-                        S[S_ANCHOR + 3 * i + r] = pos[i, r]
+                    S[S_ANCHOR + 3 * i] = ax_
+                    S[S_ANCHOR + 3 * i + 1] = ay_
+                    S[S_ANCHOR + 3 * i + 2] = 0.0
                     S[S_ASET + i] = 1.0
-                    for r in range(3):
-                        lam[i, r] = -S[S_D + r] * vel[i, r]
-                else:
-                    for r in range(3):
-                        lam[i, r] = -S[S_D + r] * vel[i, r]
+                lam[i, 0] = -S[S_K] * (pos[i, 0] - ax_) - S[S_D] * vel[i, 0]
+                lam[i, 1] = -S[S_K + 1] * (pos[i, 1] - ay_) - S[S_D + 1] * vel[i, 1]
+                lam[i, 2] = -S[S_K + 2] * pos[i, 2] - S[S_D + 2] * vel[i, 2]
             else:
                 for r in range(3):
                     lam[i, r] = (-S[S_K + r] * (pos[i, r] - S[S_ANCHOR + 3 * i + r])
@@ -205,9 +212,10 @@ W_LEN = 261 + NTIP * 3 * NQ
 
 
 @numba.njit(cache=True)
-def end_of_step(q, qt, I, G, S, W, Y):
+def end_of_step(q, qt, I, G, S, W, Y, C):
     """After a completed step: clear anchors of tips above ground and fill the flat
-    output array Y (see model.py Y_* layout).  Returns 0 if fine, 1 NaN, 2 fall."""
+    output array Y (see model.py Y_* layout).  Returns 0 if fine, 1 NaN, 2 fall (lowest hip / front COM / waist below
+    fall_height, contact on), 3 diverged (finite blow-up)."""
     Rs = W[0:135].reshape((NQ, 3, 3))
     os_ = W[135:180].reshape((NQ, 3))
     axes = W[180:225].reshape((NQ, 3))
@@ -221,6 +229,10 @@ def end_of_step(q, qt, I, G, S, W, Y):
             status = 1
     if status == 1:
         return 1
+    # blow-up that is still finite: positions beyond 1 km or rates beyond 1e4 (m or rad)/s
+    for k in range(NQ):
+        if abs(q[k]) > 1e3 or abs(qt[k]) > 1e4:
+            return 3
     tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J)
     # ground force at the end-of-step state, with the anchors used during the step
     contact_forces(pos, vel, S, False, lam)
@@ -235,6 +247,7 @@ def end_of_step(q, qt, I, G, S, W, Y):
     for i in range(NTIP):
         c = 1.0 if (pos[i, 2] <= 0.0 and S[S_CONTACT_ON] > 0.5) else 0.0
         Y[30 + i] = c
+        C[i] = 1 if c > 0.5 else 0
         for r in range(3):
             Y[34 + 3 * i + r] = pos[i, r]
             Y[46 + 3 * i + r] = lam[i, r]
@@ -248,6 +261,10 @@ def end_of_step(q, qt, I, G, S, W, Y):
             Y[62 + i] = 0.0
     Y[66] = qt[0]
     Y[67] = os_[6, 2]
+    if S[S_CONTACT_ON] > 0.5:
+        low = min(Y[58], Y[59], Y[60], Y[61], Y[2], Y[67])
+        if low < S[S_FALL]:
+            return 2
     return 0
 
 
@@ -284,11 +301,23 @@ def energy(q, qt, I, G, COM, MASS, INERTIA, gvec, S, W):
         om[k] = w
         vo[k] = v
         m = MASS[k]
-        rc = Rs[k] @ COM[k]
+        rc = np.zeros(3)
+        for r in range(3):
+            for c in range(3):
+                rc[r] += Rs[k, r, c] * COM[k, c]
         vc = v + np.cross(w, rc)
-        Iw = Rs[k] @ INERTIA[k] @ Rs[k].T
-        E += 0.5 * m * (vc @ vc) + 0.5 * (w @ (Iw @ w))
-        E -= m * (gvec @ (os_[k] + rc))
+        # omega in link coordinates: wl = R^T w
+        wl = np.zeros(3)
+        for c in range(3):
+            for r in range(3):
+                wl[c] += Rs[k, r, c] * w[r]
+        rot = 0.0
+        for r in range(3):
+            for c in range(3):
+                rot += wl[r] * INERTIA[k, r, c] * wl[c]
+        E += 0.5 * m * (vc[0] ** 2 + vc[1] ** 2 + vc[2] ** 2) + 0.5 * rot
+        for r in range(3):
+            E -= m * gvec[r] * (os_[k, r] + rc[r])
     for k in range(NQ):
         E += 0.5 * S[S_KP + k] * (q[k] - S[S_QREF + k]) ** 2
     return E

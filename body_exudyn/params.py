@@ -33,6 +33,8 @@ class BodyParams:
     # ---- initial posture (fixed) ---------------------------------------------
     hip_height0: float = 0.14    # m, initial hip height above ground; default tips touch ground
     stance_depth0: float = 0.14  # m, initial tip depth below the hip (2-link IK, tip under hip)
+    knee_dir_fore: float = 1.0   # +1: fore knees forward (theta2 > 0), -1 backward (as the CPG)
+    knee_dir_hind: float = -1.0  # -1: hind knees backward (theta2 < 0) (docs/cpg.md defaults)
     # ---- tunable -------------------------------------------------------------
     f: float = 3.0               # Hz, waist natural frequency, Eq. (8)
     zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
@@ -51,7 +53,7 @@ class BodyParams:
 
     FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
              "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
-             "hip_height0", "stance_depth0")
+             "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind")
     TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
                "D_TL_x", "D_TL_y", "D_TL_z", "contact_on", "fall_height")
 
@@ -64,26 +66,27 @@ class BodyParams:
         v = self.joint.get(f"sigma_{i}_{j}", math.nan)
         return self.sigma_leg if math.isnan(v) else v
 
-    def standing_angles(self) -> tuple[float, float]:
-        """2-link IK: tip straight below the hip at depth stance_depth0, knee forward
-        (theta2 > 0, contract convention)."""
+    def standing_angles(self, i: int = 1) -> tuple[float, float]:
+        """2-link IK for limb i: tip straight below the hip at depth stance_depth0; knee
+        forward (theta2 > 0, contract convention) if the limb's knee_dir is +1, else backward."""
         d, l1, l2 = self.stance_depth0, self.l_upper, self.l_lower
         c2 = (d * d - l1 * l1 - l2 * l2) / (2 * l1 * l2)
         c2 = min(1.0, max(-1.0, c2))
-        t2 = math.acos(c2)
+        kd = self.knee_dir_fore if i in (1, 2) else self.knee_dir_hind
+        t2 = math.copysign(math.acos(c2), kd)
         # tip x = -l1 sin t1 - l2 sin(t1+t2) = 0
         t1 = -math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
         return t1, t2
 
     def theta0(self, i: int, j: int) -> float:
         v = self.joint.get(f"theta0_{i}_{j}", math.nan)
-        return self.standing_angles()[j - 1] if math.isnan(v) else v
+        return self.standing_angles(i)[j - 1] if math.isnan(v) else v
 
 
 def check_value(name: str, value: float) -> str | None:
     """Return an error message for a bad parameter value, else None."""
     positive = {"m_body", "m_upper", "m_lower", "body_length", "body_width", "body_height",
-                "l_upper", "l_lower", "link_radius", "f", "stance_depth0"}
+                "l_upper", "l_lower", "link_radius", "f", "stance_depth0", "hip_height0"}
     nonneg = {"zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
               "D_TL_x", "D_TL_y", "D_TL_z", "gravity", "fall_height"}
     try:
@@ -98,6 +101,8 @@ def check_value(name: str, value: float) -> str | None:
         return f"parameter '{name}' must be > 0, got {v}"
     if (name in nonneg or name.startswith(("kappa_", "sigma_"))) and v < 0:
         return f"parameter '{name}' must be >= 0, got {v}"
+    if name in ("knee_dir_fore", "knee_dir_hind") and v not in (1.0, -1.0):
+        return f"parameter '{name}' must be +1 or -1, got {v}"
     if name == "contact_on" and v not in (0.0, 1.0):
         return f"parameter '{name}' must be 0 or 1, got {v}"
     return None

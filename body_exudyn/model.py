@@ -1,0 +1,222 @@
+"""Exudyn ObjectKinematicTree model of the 15-DOF two-body quadruped (paper Sec. II A, Appendix).
+
+Tree (joint k = link k; q[k] is joint k's coordinate):
+
+====  =========  ======  ==========================================================
+ k    type       parent  meaning
+====  =========  ======  ==========================================================
+ 0-2  Prismatic  -1,0,1  x1, x2, x3: front-body COM position r0 (Eq. A7)
+ 3    RevoluteZ  2       euler_3 = yaw   psi
+ 4    RevoluteX  3       euler_1 = roll  phi
+ 5    RevoluteY  4       euler_2 = pitch theta; link 5 = front body (origin at its COM)
+ 6    RevoluteX  5       theta_w, waist roll; link 6 = rear body (origin on the waist axis)
+ 7,8  RevY,RevY  5,7     limb 1 (RF) joint 1 (hip), joint 2 (knee)
+ 9,10            5,9     limb 2 (LF)
+ 11,12           6,11    limb 3 (RH)
+ 13,14           6,13    limb 4 (LH)
+====  =========  ======  ==========================================================
+
+Front-body orientation A = Rz(psi) Rx(phi) Ry(theta): 3-1-2 Euler angles as in the
+paper (Appendix), with euler_1 = roll (about x), euler_2 = pitch (about y),
+euler_3 = yaw (about z); the rotation sequence is yaw, then roll, then pitch.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+os.environ.setdefault("EXUDYN_MODULE", "fast")  # exudynCPPfast: no range checks
+import exudyn as exu  # noqa: E402
+import exudyn.itemInterface as eii  # noqa: E402
+
+from . import kernels as K  # noqa: E402
+from .params import BodyParams  # noqa: E402
+
+NQ = 15
+IDX_WAIST = 6
+LIMB_JOINT = {(1, 1): 7, (1, 2): 8, (2, 1): 9, (2, 2): 10,
+              (3, 1): 11, (3, 2): 12, (4, 1): 13, (4, 2): 14}
+TIP_LINK = (8, 10, 12, 14)
+HIP_LINK = (7, 9, 11, 13)
+
+
+def _box_inertia(m, a, b, c):
+    return np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
+
+
+def _cyl_inertia(m, r, l):
+    """Solid cylinder along the link's z axis."""
+    t = m * (3 * r * r + l * l) / 12
+    return np.diag([t, t, m * r * r / 2])
+
+
+class TreeData:
+    """Geometry of the tree as numpy arrays (for Exudyn and for the numba kernels)."""
+
+    def __init__(self, p: BodyParams):
+        L, Wd = p.body_length, p.body_width
+        jt = [0, 1, 2, 5, 3, 4, 3] + [4] * 8
+        parent = [-1, 0, 1, 2, 3, 4, 5, 5, 7, 5, 9, 6, 11, 6, 13]
+        off = np.zeros((NQ, 3))
+        com = np.zeros((NQ, 3))
+        mass = np.zeros(NQ)
+        inertia = np.zeros((NQ, 3, 3))
+        # front body: link 5, origin at its COM
+        mass[5] = p.m_body
+        inertia[5] = _box_inertia(p.m_body, L, Wd, p.body_height)
+        # waist joint on the body axis at the rear face of the front body (Sec. II A, Fig. 1)
+        off[6] = (-L / 2, 0.0, p.waist_z)
+        mass[6] = p.m_body
+        com[6] = (-L / 2, 0.0, -p.waist_z)          # rear-body COM, 5 cm behind the waist
+        inertia[6] = _box_inertia(p.m_body, L, Wd, p.body_height)
+        # hips at the outer corners: front corners of the front body, rear corners of the rear body
+        hips = {1: (L / 2, -Wd / 2, p.hip_z), 2: (L / 2, Wd / 2, p.hip_z),
+                3: (-L, -Wd / 2, p.hip_z - p.waist_z), 4: (-L, Wd / 2, p.hip_z - p.waist_z)}
+        for i in (1, 2, 3, 4):
+            ku, kl = LIMB_JOINT[(i, 1)], LIMB_JOINT[(i, 2)]
+            off[ku] = hips[i]
+            off[kl] = (0.0, 0.0, -p.l_upper)
+            mass[ku], mass[kl] = p.m_upper, p.m_lower
+            com[ku] = (0.0, 0.0, -p.l_upper / 2)
+            com[kl] = (0.0, 0.0, -p.l_lower / 2)
+            inertia[ku] = _cyl_inertia(p.m_upper, p.link_radius, p.l_upper)
+            inertia[kl] = _cyl_inertia(p.m_lower, p.link_radius, p.l_lower)
+        self.jt = np.array(jt, dtype=np.int64)
+        self.parent = np.array(parent, dtype=np.int64)
+        self.off, self.com, self.mass, self.inertia = off, com, mass, inertia
+        self.tip_local = np.array([[0.0, 0.0, -p.l_lower]] * 4)
+        self.I = np.concatenate([self.jt, self.parent, np.array(TIP_LINK), np.array(HIP_LINK)]).astype(np.int64)
+        self.G = np.zeros(K.G_LEN)
+        self.G[K.G_OFF:K.G_OFF + 45] = off.ravel()
+        self.G[K.G_TIP:K.G_TIP + 12] = self.tip_local.ravel()
+        self.gvec = np.array([0.0, 0.0, -p.gravity])
+        self.total_mass = float(mass.sum())
+
+    # ---- mass properties -------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) from the kinetic energy T = 1/2 qt^T M qt (polarization), gravity/springs off."""
+        W = np.zeros(K.W_LEN)
+        S0 = np.zeros(K.S_LEN)
+        g0 = np.zeros(3)
+        T = lambda v: K.energy(q, v, self.I, self.G, self.com, self.mass, self.inertia, g0, S0, W)  # noqa: E731
+        M = np.zeros((NQ, NQ))
+        e = np.eye(NQ)
+        Tii = [T(e[i]) for i in range(NQ)]
+        for i in range(NQ):
+            M[i, i] = 2 * Tii[i]
+            for j in range(i):
+                M[i, j] = M[j, i] = T(e[i] + e[j]) - Tii[i] - Tii[j]
+        return M
+
+    def waist_inertias(self, q: np.ndarray) -> dict:
+        """Roll inertias of the two halves (legs locked at q) about the waist axis.
+
+        kappa0 = 1 / (M_sub^-1)_ww, M_sub = M(q) restricted to the 6 root coordinates and the
+        waist (legs locked): the exact effective inertia of the free-free waist roll mode, so that
+        with kappa_w = kappa0 (2 pi f)^2 (Eq. 8) the two-body roll mode has natural frequency f.
+        I_red = I_f I_r / (I_f + I_r) (inertias about the waist axis) is reported for comparison;
+        the two differ because the half COMs lie off the axis (roll couples with sideways motion)."""
+        M = self.mass_matrix(q)
+        sub = list(range(7))
+        Ms = M[np.ix_(sub, sub)]
+        kappa0 = 1.0 / np.linalg.inv(Ms)[IDX_WAIST, IDX_WAIST]
+        # inertia of each half about the waist axis line, from link KE with unit roll rates
+        I_r = M[IDX_WAIST, IDX_WAIST]   # rear half rotating about the waist axis, front fixed
+        # front half: rotate the front half about the same axis line with the rear half fixed:
+        # coordinates: roll rate 1 about x through the waist point => root velocity + roll, waist -1
+        Wk = np.zeros(K.W_LEN)
+        Rs = Wk[0:135].reshape((NQ, 3, 3)); os_ = Wk[135:180].reshape((NQ, 3)); ax = Wk[180:225].reshape((NQ, 3))
+        K.frames(q, self.I, self.G, Rs, os_, ax)
+        w_pt = os_[IDX_WAIST]
+        c = os_[5]
+        v = np.zeros(NQ)
+        # omega = e_x (at q = 0: roll coordinate 4 is about world x); v_com = e_x x (c - w_pt)
+        v[4] = 1.0
+        v[0:3] = np.cross([1.0, 0, 0], c - w_pt)
+        v[IDX_WAIST] = -1.0
+        I_f = float(v @ M @ v)
+        return {"kappa0": float(kappa0), "I_front_axis": I_f, "I_rear_axis": float(I_r),
+                "I_red": I_f * I_r / (I_f + I_r)}
+
+
+class ExudynModel:
+    """Builds the mbs and the explicit RK4 solver; one call of :meth:`step` advances one step."""
+
+    def __init__(self, p: BodyParams, h: float, q0: np.ndarray, qt0: np.ndarray,
+                 S: np.ndarray, td: TreeData, sensors: bool = False):
+        self.td, self.h, self.S = td, h, S
+        self.W = np.zeros(K.W_LEN)
+        self.F = np.zeros(NQ)
+        self.SC = exu.SystemContainer()      # keep the container alive as long as the mbs
+        self.mbs = mbs = self.SC.AddSystem()
+        nGeneric = mbs.AddNode(eii.NodeGenericODE2(numberOfODE2Coordinates=NQ,
+                                               referenceCoordinates=[0.0] * NQ,
+                                               initialCoordinates=list(q0),
+                                               initialCoordinates_t=list(qt0)))
+        jointTypes = [[exu.JointType.PrismaticX, exu.JointType.PrismaticY, exu.JointType.PrismaticZ,
+                       exu.JointType.RevoluteX, exu.JointType.RevoluteY, exu.JointType.RevoluteZ][t]
+                      for t in td.jt]
+        I_, G_, S_, W_, F_ = td.I, td.G, S, self.W, self.F
+        jf = K.joint_forces
+        asarray = np.array
+
+        def uf(mbs_, t, itemNumber, q, q_t):
+            # Exudyn passes q, q_t as Python lists; convert once (reflected lists are slow in numba)
+            return jf(asarray(q), asarray(q_t), I_, G_, S_, W_, F_)
+
+        self._uf = uf
+        self.oTree = mbs.AddObject(eii.ObjectKinematicTree(
+            nodeNumber=nGeneric, gravity=list(td.gvec), baseOffset=[0.0, 0.0, 0.0],
+            jointTypes=jointTypes, linkParents=list(td.parent),
+            jointTransformations=exu.Matrix3DList([np.eye(3)] * NQ),
+            jointOffsets=exu.Vector3DList([list(o) for o in td.off]),
+            linkInertiasCOM=exu.Matrix3DList([m for m in td.inertia]),
+            linkCOMs=exu.Vector3DList([list(c) for c in td.com]),
+            linkMasses=list(td.mass),
+            forceUserFunction=uf))
+        self.nGeneric = nGeneric
+        self.sensors = {}
+        if sensors:  # Exudyn's own kinematics, for tests (tests/test_body_kinematics.py)
+            OVT = exu.OutputVariableType
+            for i, (lt, lh) in enumerate(zip(TIP_LINK, HIP_LINK), start=1):
+                for key, link, loc, ovt in (("tip_pos", lt, td.tip_local[i - 1], OVT.Position),
+                                            ("tip_vel", lt, td.tip_local[i - 1], OVT.Velocity),
+                                            ("hip_pos", lh, [0.0, 0.0, 0.0], OVT.Position)):
+                    self.sensors[(key, i)] = mbs.AddSensor(eii.SensorKinematicTree(
+                        objectNumber=self.oTree, linkNumber=int(link), localPosition=list(loc),
+                        outputVariableType=ovt, writeToFile=False, storeInternal=False))
+        mbs.Assemble()
+        ss = self.ss = exu.SimulationSettings()
+        ti = ss.timeIntegration
+        ti.numberOfSteps = 1
+        ti.endTime = h
+        ti.verboseMode = 0
+        ti.explicit.computeEndOfStepAccelerations = False
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
+        ss.solution.file.write = False
+        ss.solution.sensors.active = False
+        ss.show.computationTime = False
+        ss.show.statistics = False
+        # Explicit RK44 (classical RK4, paper Sec. II A) with fixed step h
+        ti.solverType = exu.DynamicSolverType.RK44
+        self.solver = exu.MainSolverExplicit()
+        self.solver.InitializeSolver(mbs, ss)
+        self.it = self.solver.it
+        sd = mbs.systemData
+        self._get_q, self._get_qt = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t
+        self._solve = self.solver.SolveSteps
+
+    def step(self, n_next: int) -> None:
+        """Advance to t = n_next * h (time from the integer step count, never accumulated)."""
+        it = self.it
+        it.currentTime = (n_next - 1) * self.h
+        it.endTime = n_next * self.h
+        self._solve(self.mbs, self.ss)
+
+    def coordinates(self):
+        """(q, qt) of the current state (numpy, newly allocated). The tree's node holds all
+        ODE2 coordinates of the system (reference coordinates are 0), so the system vectors are
+        q and qt; systemData is cheaper than GetNodeOutput."""
+        return self._get_q(), self._get_qt()

@@ -1,0 +1,328 @@
+"""BodyUnit: the Exudyn quadruped body as a co-simulation unit (cosim.unit.Unit contract)."""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from cosim.unit import (Causality, StepFailed, Unit, UnitError, Variability, Variable,
+                        VarType)
+
+from . import kernels as K
+from .model import IDX_WAIST, LIMB_JOINT, NQ, ExudynModel, TreeData
+from .params import LIMBS, JOINTS, BodyParams, check_value
+
+R, B = VarType.REAL, VarType.BOOLEAN
+PAR, CALC, IN, OUT = (Causality.PARAMETER, Causality.CALCULATED_PARAMETER, Causality.INPUT,
+                      Causality.OUTPUT)
+FIX, TUN, CONT, DISC = Variability.FIXED, Variability.TUNABLE, Variability.CONTINUOUS, Variability.DISCRETE
+
+_PARAM_DOC = {
+    "m_body": ("kg", "mass of each of the front and rear bodies (Table I)"),
+    "body_length": ("m", "length of each body along x (Table I)"),
+    "body_width": ("m", "width of each body along y (Table I); hips at +-width/2"),
+    "body_height": ("m", "height of each body (box inertia only; our choice)"),
+    "m_upper": ("kg", "upper limb link mass (Table I)"),
+    "m_lower": ("kg", "lower limb link mass (Table I)"),
+    "l_upper": ("m", "upper limb link length (Table I)"),
+    "l_lower": ("m", "lower limb link length (Table I)"),
+    "link_radius": ("m", "link radius (solid-cylinder inertia)"),
+    "hip_z": ("m", "hip height above the body COM plane"),
+    "waist_z": ("m", "waist roll axis height above the body COM plane"),
+    "gravity": ("m/s2", "gravitational acceleration along -z"),
+    "hip_height0": ("m", "initial hip height above ground"),
+    "stance_depth0": ("m", "initial tip depth below the hip (IK standing posture)"),
+    "knee_dir_fore": ("1", "initial posture: +1 fore knees forward (theta2 > 0), -1 backward"),
+    "knee_dir_hind": ("1", "initial posture: +1 hind knees forward, -1 backward (CPG default)"),
+    "f": ("Hz", "waist natural frequency f, Eq. (8)"),
+    "zeta0": ("1", "waist damping ratio zeta0, Eq. (8)"),
+    "kappa_leg": ("N.m/rad", "shared limb P gain kappa, Eq. (4)"),
+    "sigma_leg": ("N.m.s/rad", "shared limb D gain sigma, Eq. (4)"),
+    "K_TL_x": ("N/m", "tip-ground stiffness, x, Eq. (A8)"),
+    "K_TL_y": ("N/m", "tip-ground stiffness, y, Eq. (A8)"),
+    "K_TL_z": ("N/m", "tip-ground stiffness, z, Eq. (A8)"),
+    "D_TL_x": ("N.s/m", "tip-ground damping, x, Eq. (A8)"),
+    "D_TL_y": ("N.s/m", "tip-ground damping, y, Eq. (A8)"),
+    "D_TL_z": ("N.s/m", "tip-ground damping, z, Eq. (A8)"),
+    "contact_on": ("1", "1: ground contact model active; 0: no ground"),
+    "fall_height": ("m", "step fails ('fall') if a hip, the front-body COM or the waist is lower"),
+}
+
+
+def _build_variables(p: BodyParams) -> dict[str, Variable]:
+    vs: list[tuple] = []   # (name, type, causality, variability, unit, start, description)
+    for name in BodyParams.FIXED + BodyParams.TUNABLE:
+        u, d = _PARAM_DOC[name]
+        vs.append((name, R, PAR, FIX if name in BodyParams.FIXED else TUN, u, getattr(p, name), d))
+    vs.append(("theta_w0", R, PAR, FIX, "rad", 0.0, "initial waist angle"))
+    for i in LIMBS:
+        for j in JOINTS:
+            vs.append((f"kappa_{i}_{j}", R, PAR, TUN, "N.m/rad", math.nan,
+                       f"P gain of joint {j} of limb {i}, Eq. (4); NaN: use kappa_leg"))
+            vs.append((f"sigma_{i}_{j}", R, PAR, TUN, "N.m.s/rad", math.nan,
+                       f"D gain of joint {j} of limb {i}, Eq. (4); NaN: use sigma_leg"))
+            vs.append((f"theta0_{i}_{j}", R, PAR, FIX, "rad", math.nan,
+                       f"initial angle of joint {j} of limb {i}; NaN: IK standing posture"))
+    vs.append(("kappa0", R, CALC, FIX, "kg.m2",
+               None, "effective waist roll inertia kappa0 of Eq. (8) (free-free roll mode, legs locked)"))
+    vs.append(("kappa_w", R, CALC, TUN, "N.m/rad", None, "waist stiffness kappa0 (2 pi f)^2, Eq. (8)"))
+    vs.append(("sigma_w", R, CALC, TUN, "N.m.s/rad", None, "waist damping 2 kappa0 zeta0 (2 pi f), Eq. (8)"))
+    vs.append(("total_mass", R, CALC, FIX, "kg", None, "total mass of the model"))
+    for i in LIMBS:
+        for j in JOINTS:
+            vs.append((f"theta_ref_{i}_{j}", R, IN, CONT, "rad", p.standing_angles(i)[j - 1],
+                       f"target angle theta*_{i}{j} of joint {j} of limb {i}, Eq. (4)"))
+    # outputs, in the order of the kernel's Y layout
+    out = [("x_1", "m", "front-body COM x (world)"), ("x_2", "m", "front-body COM y (world)"),
+           ("x_3", "m", "front-body COM z (world)"),
+           ("euler_3", "rad", "front-body yaw psi (first of the 3-1-2 Euler angles)"),
+           ("euler_1", "rad", "front-body roll phi (second, about the yawed x axis)"),
+           ("euler_2", "rad", "front-body pitch theta (third, about the body y axis)"),
+           ("theta_w", "rad", "waist roll angle (rear body relative to front, about body +x)")]
+    out += [(f"theta_{i}_{j}", "rad", f"angle of joint {j} of limb {i}") for i in LIMBS for j in JOINTS]
+    out += [("dx_1", "m/s", "front-body COM velocity x"), ("dx_2", "m/s", "front-body COM velocity y"),
+            ("dx_3", "m/s", "front-body COM velocity z"), ("deuler_3", "rad/s", "yaw rate"),
+            ("deuler_1", "rad/s", "roll-angle rate"), ("deuler_2", "rad/s", "pitch-angle rate"),
+            ("dtheta_w", "rad/s", "waist angular velocity")]
+    out += [(f"dtheta_{i}_{j}", "rad/s", f"angular velocity of joint {j} of limb {i}")
+            for i in LIMBS for j in JOINTS]
+    out += [(f"contact_flag_{i}", "1", "") for i in LIMBS]  # placeholder for Y[30:34] (float copy)
+    out += [(f"tip_{i}_{c}", "m", f"tip of limb {i}, world {c}") for i in LIMBS for c in "xyz"]
+    out += [(f"grf_{i}_{c}", "N", f"ground reaction force on tip {i}, world {c}, Eq. (A8)")
+            for i in LIMBS for c in "xyz"]
+    out += [(f"hip_{i}_z", "m", f"world height of hip (joint 1) of limb {i}") for i in LIMBS]
+    out += [(f"slip_{i}", "m", f"horizontal distance of tip {i} from its anchor while in contact")
+            for i in LIMBS]
+    out += [("v_x", "m/s", "forward speed of the front body (= dx_1)"),
+            ("waist_z_world", "m", "world height of the waist joint")]
+    assert len(out) == K.Y_LEN
+    variables: dict[str, Variable] = {}
+    vr = 0
+    for (name, t, c, v, u, s, d) in vs:
+        variables[name] = Variable(name, vr, t, c, v, u, s, d)
+        vr += 1
+    for k, (name, u, d) in enumerate(out):
+        if name.startswith("contact_flag_"):
+            continue
+        variables[name] = Variable(name, vr, R, OUT, CONT, u, None, d)
+        vr += 1
+    for i in LIMBS:
+        variables[f"contact_{i}"] = Variable(f"contact_{i}", vr, B, OUT, DISC, "", False,
+                                             f"tip {i} at or below the ground at the end of the step")
+        vr += 1
+    return variables, [o[0] for o in out]
+
+
+class BodyUnit(Unit):
+    """15-DOF two-body quadruped (Aoi et al. 2011) in Exudyn, RK4, one step per call.
+
+    ``BodyUnit(name="body", **parameter_values)``; parameters may also be set with
+    ``set_parameters`` before ``initialize`` (tunable ones also between steps)."""
+
+    def __init__(self, name: str = "body", *, exudyn_sensors: bool = False, **params: float):
+        super().__init__(name)
+        self._sensors = exudyn_sensors   # test aid: add Exudyn SensorKinematicTree at tips/hips
+        self.p = BodyParams()
+        self._vars, self._out_names = _build_variables(self.p)
+        self._theta_w0 = 0.0
+        # value arrays: every Real variable has a slot in V (Y is a view on the output part)
+        self._vindex: dict[str, int] = {}
+        reals = [v for v in self._vars.values() if v.type is R and v.causality is not OUT]
+        n_other = len(reals)
+        for k, v in enumerate(reals):
+            self._vindex[v.name] = k
+        for k, nm in enumerate(self._out_names):
+            if not nm.startswith("contact_flag_"):
+                self._vindex[nm] = n_other + k
+        self.V = np.zeros(n_other + K.Y_LEN)
+        self.V[:n_other] = np.nan
+        self.Y = self.V[n_other:]
+        self.C = np.zeros(4, dtype=np.int32)
+        self._cindex = {f"contact_{i}": i - 1 for i in LIMBS}
+        self.S = np.zeros(K.S_LEN)
+        self.td = TreeData(self.p)
+        self.model: ExudynModel | None = None
+        for v in self._vars.values():
+            if v.causality in (PAR, IN) and v.start is not None:
+                self.V[self._vindex[v.name]] = v.start
+        self._refresh_derived()
+        if params:
+            self.set_parameters(params)
+
+    # ---- description ---------------------------------------------------
+    @property
+    def variables(self) -> Mapping[str, Variable]:
+        return self._vars
+
+    # ---- parameters ----------------------------------------------------
+    def _set_parameters_impl(self, values: dict[str, float]) -> None:
+        for name, val in values.items():
+            msg = check_value(name, val)
+            if msg:
+                raise UnitError(self.name, "set_parameters", msg)
+        # apply: shared gains first, so per-joint overrides in the same call win
+        order = sorted(values, key=lambda n: 0 if n in ("kappa_leg", "sigma_leg") else 1)
+        trial = BodyParams(**{f: getattr(self.p, f) for f in BodyParams.__dataclass_fields__
+                              if f != "joint"}, joint=dict(self.p.joint))
+        theta_w0 = self._theta_w0
+        for name in order:
+            v = float(values[name])
+            if name == "theta_w0":
+                theta_w0 = v
+            elif name.startswith(("kappa_", "sigma_", "theta0_")) and name not in ("kappa_leg", "sigma_leg"):
+                trial.joint[name] = v
+            else:
+                setattr(trial, name, v)
+        d = trial.stance_depth0
+        if d > trial.l_upper + trial.l_lower or d < abs(trial.l_upper - trial.l_lower):
+            raise UnitError(self.name, "set_parameters",
+                            f"parameter 'stance_depth0' = {d} is not reachable by the limb")
+        self.p = trial
+        self._theta_w0 = theta_w0
+        for name in values:
+            self.V[self._vindex[name]] = float(values[name])
+        if self.model is None:
+            self.td = TreeData(self.p)
+            # until initialize, the targets' start values follow the initial posture, so that
+            # the unit starts in (PD) equilibrium; targets set by a setter afterwards win
+            if any(n in values for n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper",
+                                         "l_lower") or n.startswith("theta0_") for n in values):
+                for (i, j) in LIMB_JOINT:
+                    self.V[self._vindex[f"theta_ref_{i}_{j}"]] = self.p.theta0(i, j)
+        self._refresh_derived()
+
+    def _refresh_derived(self) -> None:
+        """Derived values (Eq. 8) and the parameter part of S."""
+        p = self.p
+        if self.model is None:
+            wi = self.td.waist_inertias(self._q_standing())
+            self.kappa0 = wi["kappa0"]
+            self.waist_info = wi
+        w = 2 * math.pi * p.f
+        kw, sw = self.kappa0 * w * w, 2 * self.kappa0 * p.zeta0 * w     # Eq. (8)
+        S = self.S
+        S[K.S_KP + IDX_WAIST], S[K.S_KD + IDX_WAIST] = kw, sw            # Eq. (A6)
+        for (i, j), k in LIMB_JOINT.items():
+            S[K.S_KP + k], S[K.S_KD + k] = p.kappa(i, j), p.sigma(i, j)  # Eq. (4)
+        S[K.S_K:K.S_K + 3] = (p.K_TL_x, p.K_TL_y, p.K_TL_z)              # Eq. (A8)
+        S[K.S_D:K.S_D + 3] = (p.D_TL_x, p.D_TL_y, p.D_TL_z)
+        S[K.S_CONTACT_ON] = p.contact_on
+        vi = self._vindex
+        self.V[vi["kappa0"]], self.V[vi["kappa_w"]], self.V[vi["sigma_w"]] = self.kappa0, kw, sw
+        self.V[vi["total_mass"]] = self.td.total_mass
+        for (i, j) in LIMB_JOINT:
+            self.V[vi[f"kappa_{i}_{j}"]] = p.kappa(i, j)
+            self.V[vi[f"sigma_{i}_{j}"]] = p.sigma(i, j)
+            self.V[vi[f"theta0_{i}_{j}"]] = p.theta0(i, j)
+        S[K.S_FALL] = p.fall_height
+
+    def _q_standing(self) -> np.ndarray:
+        """Nominal standing posture (IK angles, waist 0): where kappa0 is evaluated."""
+        q = np.zeros(NQ)
+        for (i, j), k in LIMB_JOINT.items():
+            q[k] = self.p.standing_angles(i)[j - 1]
+        q[2] = self.p.hip_height0 - self.p.hip_z
+        return q
+
+    def _q0(self) -> np.ndarray:
+        p = self.p
+        q = np.zeros(NQ)
+        for (i, j), k in LIMB_JOINT.items():
+            q[k] = p.theta0(i, j)
+        q[2] = p.hip_height0 - p.hip_z
+        q[IDX_WAIST] = self._theta_w0
+        return q
+
+    # ---- lifecycle -------------------------------------------------------
+    def _initialize_impl(self, step_size: float) -> None:
+        self.td = TreeData(self.p)
+        self.model = None
+        self._refresh_derived()
+        q0 = self._q0()
+        S = self.S
+        vi = self._vindex
+        for (i, j), k in LIMB_JOINT.items():
+            S[K.S_QREF + k] = self.V[vi[f"theta_ref_{i}_{j}"]]
+        S[K.S_ASET:K.S_ASET + 4] = 0.0
+        try:
+            self.model = ExudynModel(self.p, step_size, q0, np.zeros(NQ), S, self.td,
+                                      sensors=self._sensors)
+        except Exception as e:  # pragma: no cover - Exudyn model errors
+            raise UnitError(self.name, "initialize", f"Exudyn model could not be built: {e}") from e
+        self._I, self._G = self.td.I, self.td.G
+        q, qt = self.model.coordinates()
+        self._finish(q, qt, initial=True)
+
+    def _finish(self, q, qt, initial=False) -> None:
+        m = self.model
+        status = K.end_of_step(q, qt, self.td.I, self.td.G, self.S, m.W, self.Y, self.C)
+        if status == 1:
+            raise StepFailed(self.name, "nan", f"non-finite state at step {self.n + 1}")
+        if status == 3:
+            raise StepFailed(self.name, "diverged",
+                             f"state blew up (|q| > 1e3 or |dq/dt| > 1e4) at step {self.n + 1}")
+        if status == 2 and not initial:
+            Y = self.Y
+            low = min(Y[58], Y[59], Y[60], Y[61], Y[2], Y[67])
+            raise StepFailed(self.name, "fall",
+                             f"body below fall_height={self.p.fall_height} m (lowest hip/COM/waist at "
+                             f"{low:.4g} m) at t={(self.n + 1) * self.step_size:.4f} s")
+
+    def _step_impl(self) -> None:
+        m = self.model
+        try:
+            m.step(self.n + 1)
+        except Exception as e:
+            raise StepFailed(self.name, "solver-error", str(e)) from None
+        q, qt = m.coordinates()
+        # one compiled call: anchors, outputs into V (Y view), contact flags, checks
+        if K.end_of_step(q, qt, self._I, self._G, self.S, m.W, self.Y, self.C) != 0:
+            self._finish(q, qt)
+
+    def _terminate_impl(self) -> None:
+        self.model = None
+
+    # ---- data exchange ---------------------------------------------------
+    def _make_getter_impl(self, vs: list[Variable], out: np.ndarray):
+        if vs and vs[0].type is B:
+            idx = np.array([self._cindex[v.name] for v in vs], dtype=np.intp)
+            C = self.C
+            take = np.take
+
+            def get_bool():
+                take(C, idx, out=out, mode="clip")  # mode clip: no temporary buffer
+            return get_bool
+        idx = np.array([self._vindex[v.name] for v in vs], dtype=np.intp)
+        V = self.V
+        take = np.take
+
+        def get_real():
+            take(V, idx, out=out, mode="clip")  # mode clip: no temporary buffer
+        return get_real
+
+    def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray):
+        vidx = np.array([self._vindex[v.name] for v in vs], dtype=np.intp)
+        sidx = np.array([K.S_QREF + LIMB_JOINT[tuple(int(c) for c in v.name.split("_")[2:4])]
+                         for v in vs], dtype=np.intp)
+        V, S = self.V, self.S
+        put = np.put
+
+        def set_inputs():
+            # targets go straight into the array read by the compiled force function (Eq. 4)
+            put(S, sidx, buf)
+            put(V, vidx, buf)
+        return set_inputs
+
+    # ---- extras for tests and diagnostics -------------------------------
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qt) copies of the current generalized coordinates/velocities."""
+        return self.Y[0:NQ].copy(), self.Y[NQ:2 * NQ].copy()
+
+    def energy(self) -> float:
+        """Kinetic + gravitational + PD/waist spring energy (contact excluded); conservative
+        when all sigma, zeta0 are 0 and contact is off."""
+        q, qt = self.coordinates()
+        td = self.td
+        return float(K.energy(q, qt, td.I, td.G, td.com, td.mass, td.inertia, td.gvec, self.S,
+                              np.zeros(K.W_LEN)))

@@ -1,0 +1,308 @@
+"""Tests of the Exudyn body unit (issue 3). Each asserts a property that could fail."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from body_exudyn import BodyUnit
+from cosim.unit import StepFailed, UnitError, UnitState
+
+H = 1e-4
+G = 9.81
+LIMBS = (1, 2, 3, 4)
+REF_NAMES = [f"theta_ref_{i}_{j}" for i in LIMBS for j in (1, 2)]
+KNEE = {1: 1.0, 2: 1.0, 3: -1.0, 4: -1.0}   # default posture: fore knees forward, hind backward
+
+
+def ik(x: float, z: float, l1: float = 0.08, l2: float = 0.08, knee: float = 1.0) -> tuple[float, float]:
+    """2-link IK in the contract convention (knee forward, theta2 > 0, if knee = +1)."""
+    c2 = (x * x + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    t2 = math.copysign(math.acos(max(-1.0, min(1.0, c2))), knee)
+    a = math.atan2(-x, -z)
+    b = math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    return a - b, t2
+
+
+def run(u: BodyUnit, n: int, names: list[str]) -> np.ndarray:
+    g, out = u.make_getter(names)
+    rec = np.empty((n + 1, len(names)))
+    g()
+    rec[0] = out
+    for k in range(n):
+        u.step()
+        g()
+        rec[k + 1] = out
+    return rec
+
+
+# ---------------------------------------------------------------- standing
+def test_standing_contact_forces_carry_the_weight():
+    u = BodyUnit()
+    u.initialize(H)
+    assert abs(u.get("total_mass") - 2.8) < 1e-12
+    rec = run(u, 5000, [f"grf_{i}_z" for i in LIMBS] + ["x_3"])
+    fz = rec[-500:, :4].sum(axis=1)
+    assert np.all(np.abs(fz / (2.8 * G) - 1.0) < 0.005), fz[[0, -1]]
+    assert all(u.get(f"contact_{i}") for i in LIMBS)
+    # mirrored knees (fore forward, hind backward, as the CPG): each leg carries a quarter
+    assert u.get("theta_ref_1_2") > 0 > u.get("theta_ref_3_2")
+    assert np.all(np.abs(rec[-1, :4] / (2.8 * G / 4) - 1) < 0.01), rec[-1, :4]
+    # standing: hips stay near the nominal 0.14 m
+    assert 0.13 < rec[-1, 4] < 0.145
+
+
+# ---------------------------------------------------------------- free fall
+def test_free_fall_follows_g_t2_over_2():
+    u = BodyUnit(hip_height0=0.30)
+    u.initialize(H)
+    rec = run(u, 3000, ["x_3", "tip_1_z"])
+    t = np.arange(rec.shape[0]) * H
+    tip0 = rec[0, 1]
+    t_td = math.sqrt(2 * tip0 / G)
+    before = t < t_td - 0.002
+    assert before.sum() > 1000
+    z_pred = 0.30 - 0.5 * G * t[before] ** 2
+    assert np.max(np.abs(rec[before, 0] - z_pred)) < 1e-10
+    # and it does land: after touchdown the fall is stopped
+    assert rec[-1, 0] > 0.30 - 0.5 * G * t[-1] ** 2 + 0.01
+
+
+# ---------------------------------------------------------------- waist
+@pytest.mark.parametrize("f", [2.0, 5.0])
+def test_waist_free_oscillation_frequency_and_damping(f):
+    zeta = 0.1
+    u = BodyUnit(gravity=0.0, contact_on=0.0, hip_height0=0.5, theta_w0=0.01, f=f, zeta0=zeta)
+    u.initialize(H)
+    n = int(3.0 / f / H)
+    th = run(u, n, ["theta_w"])[:, 0]
+    t = np.arange(th.size) * H
+    i = np.where((th[:-1] > 0) & (th[1:] <= 0))[0]
+    tc = t[i] + th[i] / (th[i] - th[i + 1]) * H
+    fd = 1.0 / np.mean(np.diff(tc))
+    assert abs(fd / (f * math.sqrt(1 - zeta ** 2)) - 1) < 0.02
+    pk = [k for k in range(1, th.size - 1) if th[k] > th[k - 1] and th[k] >= th[k + 1] and th[k] > 0]
+    decay = -np.polyfit(t[pk], np.log(th[pk]), 1)[0]
+    assert abs(decay / (zeta * 2 * math.pi * f) - 1) < 0.02
+    # Eq. (8) as reported
+    k0 = u.get("kappa0")
+    assert abs(u.get("kappa_w") - k0 * (2 * math.pi * f) ** 2) < 1e-12
+    assert abs(u.get("sigma_w") - 2 * k0 * zeta * 2 * math.pi * f) < 1e-12
+
+
+def test_kappa0_is_reported_and_f_is_tunable_between_steps():
+    u = BodyUnit()
+    k0 = u.get("kappa0")
+    assert 1e-3 < k0 < 3e-3
+    u.initialize(H)
+    u.step()
+    u.set_parameters({"f": 7.0})
+    assert abs(u.get("kappa_w") - k0 * (2 * math.pi * 7.0) ** 2) < 1e-12
+    u.step()
+    with pytest.raises(UnitError, match="m_body"):
+        u.set_parameters({"m_body": 2.0})   # fixed after initialize
+
+
+# ---------------------------------------------------------------- energy
+def test_energy_conserved_without_damping_and_contact():
+    p = dict(gravity=0.0, contact_on=0.0, hip_height0=1.0, theta_w0=0.15, zeta0=0.0, f=4.0,
+             sigma_leg=0.0, kappa_leg=20.0, knee_dir_hind=1.0)
+    for i in LIMBS:
+        p[f"theta0_{i}_1"] = -0.3 + 0.1 * i
+    u = BodyUnit(**p)
+    s, buf = u.make_setter(REF_NAMES)     # targets: the knee-forward IK posture, away from theta0
+    buf[:] = [v for _ in LIMBS for v in ik(0.0, -0.14)]
+    s()
+    u.initialize(H)
+    E0 = u.energy()
+    E = [E0]
+    for k in range(10000):
+        u.step()
+        if k % 100 == 99:
+            E.append(u.energy())
+    E = np.array(E)
+    # the motion must be non-trivial: the springs exchange energy with the links
+    q, qt = u.coordinates()
+    assert np.max(np.abs(qt[7:])) > 0.1
+    assert np.max(np.abs(E - E0)) / abs(E0) < 1e-6, np.max(np.abs(E - E0)) / abs(E0)
+
+
+# ---------------------------------------------------------------- determinism
+def _trajectory():
+    u = BodyUnit()
+    u.initialize(H)
+    s, buf = u.make_setter(REF_NAMES)
+    names = [v for v, var in u.variables.items() if var.causality.value == "output" and var.type.value == "Real"]
+    g, out = u.make_getter(names)
+    rec = []
+    for n in range(2000):
+        t = n * H
+        for k, i in enumerate(LIMBS):
+            z = -0.14 + 0.02 * max(0.0, math.sin(2 * math.pi * t / 0.2 + math.pi * (i in (2, 3))))
+            buf[2 * k], buf[2 * k + 1] = ik(0.01 * math.sin(7 * t), z, knee=KNEE[i])
+        s()
+        u.step()
+        g()
+        rec.append(out.copy())
+    return np.array(rec)
+
+
+def test_determinism_bit_identical():
+    a, b = _trajectory(), _trajectory()
+    assert a.tobytes() == b.tobytes()
+
+
+# ---------------------------------------------------------------- stepping in place
+def test_trot_in_place_10s_without_falling():
+    u = BodyUnit()
+    u.initialize(H)
+    s, buf = u.make_setter(REF_NAMES)
+    g, out = u.make_getter(["x_3", "euler_1", "euler_2"] + [f"slip_{i}" for i in LIMBS])
+    gc, oc = u.make_getter([f"contact_{i}" for i in LIMBS])
+    T, Hs = 0.4, 0.02
+    phase0 = {1: 0.0, 4: 0.0, 2: 0.5, 3: 0.5}
+    max_slip = np.zeros(4)
+    n_air = np.zeros(4)
+    min_z = 1.0
+    for n in range(100000):
+        t = n * H
+        ramp = min(1.0, t)
+        for k, i in enumerate(LIMBS):
+            ph = (t / T + phase0[i]) % 1.0
+            z = -0.14 + (ramp * Hs * math.sin(math.pi * ph / 0.5) if ph < 0.5 else 0.0)
+            buf[2 * k], buf[2 * k + 1] = ik(0.0, z, knee=KNEE[i])
+        s()
+        u.step()           # raises StepFailed on a fall
+        g()
+        gc()
+        if t > 2.0:
+            np.maximum(max_slip, out[3:7], out=max_slip)
+            n_air += 1 - oc
+            min_z = min(min_z, out[0])
+    assert u.state is UnitState.INITIALIZED
+    assert min_z > 0.12
+    assert np.all(n_air > 0.3 * 80000)       # every leg really swings
+    assert np.all(max_slip < 1e-3), max_slip  # tips rarely slip (< 1 mm per stance)
+
+
+# ---------------------------------------------------------------- bad input and faults
+@pytest.mark.parametrize("name,value", [("m_body", -1.0), ("f", 0.0), ("f", -2.0), ("l_upper", 0.0),
+                                        ("body_length", 0.0), ("K_TL_z", -1.0), ("m_lower", float("nan"))])
+def test_bad_parameters_are_named(name, value):
+    u = BodyUnit()
+    with pytest.raises(UnitError, match=name):
+        u.set_parameters({name: value})
+
+
+def test_unknown_parameter_is_named():
+    with pytest.raises(UnitError, match="no_such_param"):
+        BodyUnit(no_such_param=1.0)
+
+
+def test_huge_gains_diverge_as_step_failed():
+    u = BodyUnit(kappa_leg=1e7, sigma_leg=0.0)
+    u.initialize(H)
+    s, buf = u.make_setter(REF_NAMES)
+    buf[:] = 1.0
+    s()
+    with pytest.raises(StepFailed) as e:
+        for _ in range(20000):
+            u.step()
+    assert e.value.reason in ("nan", "diverged")
+    assert u.state is UnitState.FAILED
+
+
+def test_nan_target_is_step_failed_nan():
+    u = BodyUnit()
+    u.initialize(H)
+    s, buf = u.make_setter(["theta_ref_2_1"])
+    buf[0] = float("nan")
+    s()
+    with pytest.raises(StepFailed) as e:
+        u.step()
+    assert e.value.reason == "nan"
+
+
+def test_fall_is_step_failed_fall():
+    u = BodyUnit(kappa_leg=0.2, sigma_leg=0.05)   # legs too weak to stand
+    u.initialize(H)
+    with pytest.raises(StepFailed) as e:
+        for _ in range(20000):
+            u.step()
+    assert e.value.reason == "fall"
+
+
+def test_getter_setter_buffers_and_types():
+    u = BodyUnit()
+    u.initialize(H)
+    gc, oc = u.make_getter([f"contact_{i}" for i in LIMBS])
+    assert oc.dtype == np.int32
+    g, out = u.make_getter(["x_3", "hip_1_z", "theta_1_1", "theta_ref_1_1"])
+    s, buf = u.make_setter(["theta_ref_1_1"])
+    ref = u.get("theta_ref_1_1") + 1e-3
+    buf[0] = ref
+    s()
+    u.step()
+    g()
+    gc()
+    assert out.dtype == np.float64 and out[3] == ref
+    assert abs(out[1] - (out[0] + u.get("hip_z"))) < 1e-3
+    assert list(oc) == [1, 1, 1, 1]
+
+
+# ---------------------------------------------------------------- stepping mechanics
+def test_force_function_runs_at_every_rk_stage_and_time_is_step_count():
+    u = BodyUnit()
+    u.initialize(H)
+    m = u.model
+    calls = [0]
+    orig = m._uf
+
+    def counting(*a):
+        calls[0] += 1
+        return orig(*a)
+
+    m.mbs.SetObjectParameter(m.oTree, "forceUserFunction", counting)
+    m.mbs.Assemble()
+    m.solver.InitializeSolver(m.mbs, m.ss)
+    calls[0] = 0
+    for _ in range(3000):
+        u.step()
+    assert calls[0] == 4 * 3000          # RK4: 4 stages, contact tested in each
+    assert u.time == 3000 * H
+    assert m.solver.it.currentTime == 3000 * H
+
+
+def test_getters_and_setters_allocate_nothing():
+    import tracemalloc
+    u = BodyUnit()
+    u.initialize(H)
+    outs = [v.name for v in u.variables.values() if v.causality.value == "output" and v.type.value == "Real"]
+    g, out = u.make_getter(outs)
+    gc, oc = u.make_getter([f"contact_{i}" for i in LIMBS])
+    s, buf = u.make_setter(REF_NAMES)
+    buf[:] = [u.variable(n).start for n in REF_NAMES]
+    for _ in range(10):
+        g(); gc(); s()  # noqa: E702
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    for _ in range(2000):
+        g(); gc(); s()  # noqa: E702
+    after = tracemalloc.take_snapshot()
+    tracemalloc.stop()
+    grown = sum(st.size_diff for st in after.compare_to(before, "filename") if st.size_diff > 0)
+    assert grown < 2000   # 2000 calls of each: would be >= 100 kB if each call allocated
+
+
+def test_per_joint_gain_overrides_and_shared_gains():
+    u = BodyUnit()
+    u.set_parameters({"kappa_leg": 80.0, "kappa_2_1": 50.0, "sigma_3_2": 0.1})
+    assert u.get("kappa_1_1") == 80.0 and u.get("kappa_2_1") == 50.0
+    assert u.get("sigma_3_2") == 0.1 and u.get("sigma_1_1") == 0.3
+    u.initialize(H)
+    from body_exudyn import kernels as K
+    from body_exudyn.model import LIMB_JOINT
+    assert u.S[K.S_KP + LIMB_JOINT[(2, 1)]] == 50.0 and u.S[K.S_KP + LIMB_JOINT[(4, 2)]] == 80.0
+    u.set_parameters({"sigma_leg": 0.5})      # tunable between steps
+    assert u.S[K.S_KD + LIMB_JOINT[(1, 1)]] == 0.5 and u.S[K.S_KD + LIMB_JOINT[(3, 2)]] == 0.1
