@@ -124,6 +124,7 @@ class Master:
                 g.names.append(c.src_var)
             dst_groups.setdefault((c.dst_unit, d.type), _Group(c.dst_unit, d.type)).names.append(c.dst_var)
 
+        self._published: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}
         self._setters: dict[str, list] = {u: [] for u in self.system.order}
         self._getters: dict[str, list] = {u: [] for u in self.system.order}
         self._copies: dict[str, list] = {u: [] for u in self.system.order}
@@ -144,6 +145,7 @@ class Master:
                     share = dst_bufs[dk]
             getter, sbuf = self.units[g.unit].make_getter(g.names, out=share)
             self._getters[g.unit].append(getter)
+            self._published[(g.unit, tuple(g.names))] = sbuf
             if share is not None:
                 continue
             for dk in dkeys:
@@ -158,6 +160,13 @@ class Master:
             for op in self._getters[u] + self._copies[u]:
                 op()
         self._ready = True
+
+    def published(self, unit: str, names: Sequence[str]) -> np.ndarray | None:
+        """The buffer the master refreshes after every step with exactly these outputs, if any.
+
+        Observers read it instead of binding a getter of their own (no extra call per step).
+        """
+        return self._published.get((unit, tuple(names)))
 
     @staticmethod
     def _copy_op(src: np.ndarray, sidx: np.ndarray, dst: np.ndarray, didx: np.ndarray, conv: str | None):

@@ -36,17 +36,32 @@ def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
     return mask
 
 
+@numba.njit(cache=True)
+def _counted_landings(contact, prev, off_steps, last_fall, n, counts, prev_counts):
+    """Bit i set when the controller's landing counter of limb i went up (its Eq. 7 reset);
+    contact edges are still tracked for lift-off times."""
+    _detect_landings(contact, prev, off_steps, last_fall, n, 1 << 62)
+    mask = 0
+    for i in range(counts.shape[0]):
+        if counts[i] != prev_counts[i]:
+            mask |= 1 << i
+            prev_counts[i] = counts[i]
+    return mask
+
+
 def wrap_2pi(x):
     """Wrap to [0, 2π) (Eq. 5's convention for phase differences)."""
     return np.mod(x, TWO_PI)
 
 
 class LandingRecorder(Observer):
-    """One row per landing, read from the body's contact flags after every macro step.
+    """One row per landing, checked after every macro step.
 
-    A landing is a rising contact after at least ``min_off_s`` off the ground (default 20 ms,
-    a fifth of T_sw): this is independent of the controller, so swapped controllers are
-    recorded alike. Each row holds the controller's phases after the step (so for the
+    A landing is the controller's own event when it publishes landing counters
+    (``landings_1..4``, as PhaseResetCPG does: each count is one phase reset, Eq. 7, which is
+    what the paper plots). For a controller without them it is a rising body contact after at
+    least ``min_off_s`` off the ground (default 20 ms, a fifth of T_sw), so swapped controllers
+    are still recorded. Lift-off times always come from the body's contact flags. Each row holds the controller's phases after the step (so for the
     phase-resetting CPG the landed limb shows φ_AEP), the phase differences of Eq. 5, the
     landing phase, per-landing body diagnostics, the previous stance interval (for
     footprint diagrams and duty factors) and the current value of every swept parameter.
@@ -65,7 +80,18 @@ class LandingRecorder(Observer):
 
     def on_start(self, master: Master) -> None:
         body, ctrl = master.units[self.body], master.units[self.controller]
-        self._contact_get, self._contact = body.make_getter([f"contact_{i}" for i in range(1, 5)])
+        names = [f"contact_{i}" for i in range(1, 5)]
+        pub = master.published(self.body, names)
+        if pub is not None:  # the master refreshes it every step already
+            self._contact_get, self._contact = (lambda: None), pub
+        else:
+            self._contact_get, self._contact = body.make_getter(names)
+        counters = [f"landings_{i}" for i in range(1, 5)]
+        self._counted = all(c in ctrl.variables for c in counters)
+        if self._counted:
+            self._count_get, self._count = ctrl.make_getter(counters)
+            self._count_get()
+            self._prev_count = self._count.astype(np.int64)
         self._phase_get, self._phase = ctrl.make_getter([f"phase_{i}" for i in range(1, 5)])
         land = [f"phi_land_{i}" for i in range(1, 5)]
         self._has_land = all(n in ctrl.variables for n in land)
@@ -84,14 +110,24 @@ class LandingRecorder(Observer):
         self._off[self._contact != 0] = 0
 
     def step_hook(self, master: Master):
-        detect, contact, prev, off, fall = _detect_landings, self._contact, self._prev, self._off, self._last_fall
-        get, min_off, unit = self._contact_get, self._min_off, master.units[self.body]
+        contact, prev, off, fall = self._contact, self._prev, self._off, self._last_fall
+        get, min_off, unit, record = self._contact_get, self._min_off, master.units[self.body], self._record
+        if self._counted:
+            cget, counts, pcounts, detect = self._count_get, self._count, self._prev_count, _counted_landings
+
+            def hook():
+                cget()
+                mask = detect(contact, prev, off, fall, unit.n, counts, pcounts)
+                if mask:
+                    record(master, mask)
+            return hook
+        detect = _detect_landings
 
         def hook():
             get()
             mask = detect(contact, prev, off, fall, unit.n, min_off)
             if mask:
-                self._record(master, mask)
+                record(master, mask)
         return hook
 
     def _record(self, master: Master, mask: int) -> None:
