@@ -40,8 +40,8 @@ class BodyParams:
     zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
     kappa_leg: float = 100.0     # N m/rad, shared limb P gain, Eq. (4)
     sigma_leg: float = 0.3       # N m s/rad, shared limb D gain, Eq. (4)
-    K_TL_x: float = 3.0e4        # N/m, Eq. (A8)
-    K_TL_y: float = 3.0e4
+    K_TL_x: float = 1.0e5        # N/m, Eq. (A8); tangential, stiff so tips rarely slip (docs/body.md)
+    K_TL_y: float = 1.0e5
     K_TL_z: float = 3.0e4
     D_TL_x: float = 300.0        # N s/m, Eq. (A8)
     D_TL_y: float = 300.0

@@ -254,17 +254,26 @@ class Progress(Observer):
     def on_start(self, master: Master) -> None:
         self._t0 = time.perf_counter()
         self._n0 = master.n
+        self._tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last_decile = -1
 
     def on_period(self, master: Master) -> None:
         done = (master.n - self._n0) / max(1, self.n_steps)
+        if not self._tty:  # a log file gets one line per 10 %
+            decile = int(10 * done)
+            if decile == self._last_decile:
+                return
+            self._last_decile = decile
         el = time.perf_counter() - self._t0
         eta = el / done * (1 - done) if done > 0 else float("nan")
         bar = "#" * int(30 * done)
-        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * done:5.1f}%  t={master.time:7.2f} s  "
-                          f"ETA {eta:5.0f} s")
+        head, tail = ("\r", "") if self._tty else ("", "\n")
+        self.stream.write(f"{head}{self.label} [{bar:<30}] {100 * done:5.1f}%  "
+                          f"t={master.time:7.2f} s  ETA {eta:5.0f} s{tail}")
         self.stream.flush()
 
     def on_end(self, master: Master, result: RunResult) -> None:
-        self.on_period(master)
-        self.stream.write(f"  {result.status.value}\n")
+        if self._tty:
+            self.on_period(master)
+        self.stream.write(f"  {self.label}: {result.status.value}\n")
         self.stream.flush()
