@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -143,6 +144,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cosim: interrupted; completed runs are saved, rerun the same command to resume", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug, not bad input: still one line, unless asked for the traceback
+        if os.environ.get("COSIM_DEBUG"):
+            raise
+        print(f"cosim: internal error: {type(e).__name__}: {e} (set COSIM_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -206,11 +206,20 @@ class TimeseriesRecorder(Observer):
 
 
 class ParameterSchedule(Observer):
-    """Sets parameters at given steps: ``events`` is a sorted list of (step, unit, {name: value})."""
+    """Sets tunable parameters during a run, at integer steps.
 
-    def __init__(self, events: list[tuple[int, str, dict]], period: int = 100):
-        self.events = sorted(events, key=lambda e: e[0])
-        self.period = period
+    ``events``: ``[step, unit, {name: value}, {record_key: value}]`` items (staircases, releases);
+    ``ramps``: linear segments ``{unit, name, start_step, end_step, from, to, every_steps, record_key}``
+    evaluated at integer steps as from + (to − from)(n − start)/(end − start), so a continuous
+    ramp is reproducible bit for bit. ``current`` holds the latest recorded values (for events).
+    """
+
+    def __init__(self, events: list = (), ramps: list = (), period: int = 100, beta_t_sw: float = 0.1):
+        self.events = sorted((list(e) for e in events), key=lambda e: e[0])
+        self.ramps = [dict(r) for r in ramps]
+        steps = [int(r["every_steps"]) for r in self.ramps]
+        self.period = math.gcd(period, *steps) if steps else period
+        self.beta_t_sw = beta_t_sw
         self._i = 0
         self.current: dict[str, float] = {}
 
@@ -221,11 +230,23 @@ class ParameterSchedule(Observer):
         self._apply(master)
 
     def _apply(self, master: Master) -> None:
-        while self._i < len(self.events) and self.events[self._i][0] <= master.n:
-            _, unit, values = self.events[self._i]
+        n = master.n
+        while self._i < len(self.events) and self.events[self._i][0] <= n:
+            _, unit, values, record = (self.events[self._i] + [{}])[:4]
             master.units[unit].set_parameters(values)
-            self.current.update({f"{unit}.{k}": float(v) for k, v in values.items()})
+            self.current.update({k: float(v) for k, v in (record or
+                                 {f"{unit}.{k}": v for k, v in values.items()}).items()})
             self._i += 1
+        for r in self.ramps:
+            if r["start_step"] <= n <= r["end_step"] and (n - r["start_step"]) % r["every_steps"] == 0:
+                frac = (n - r["start_step"]) / (r["end_step"] - r["start_step"])
+                v = r["from"] + (r["to"] - r["from"]) * frac
+                if (r["unit"], r["name"]) == ("controller", "beta"):  # β -> T_st (Eq. 3)
+                    values = {"T_st": v * self.beta_t_sw / (1.0 - v)}
+                else:
+                    values = {r["name"]: v}
+                master.units[r["unit"]].set_parameters(values)
+                self.current[r["record_key"]] = float(v)
 
 
 class FallDetector(Observer):

@@ -14,8 +14,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from . import analysis  # noqa: E402
+from . import analysis, hysteresis  # noqa: E402
 from .results import ResultStore  # noqa: E402
+
+PAPER = [  # (quantity, paper's value) — Aoi et al. 2011, Sec. III and Figs. 5-7
+    ("Trot Δ13", "3.1 rad"), ("Walk Δ13", "2.7 rad"), ("Pace Δ13", "0.6 rad"),
+    ("Trot → walk as f increases", "f ≈ 3.0"), ("Walk → trot as f decreases", "f ≈ 2.3"),
+    ("Trot stable", "f 2.0–2.92"), ("Walk stable", "f 2.33–3.2"),
+    ("Hysteresis in β at f = 2.6", "between 0.745 and 0.756"), ("Pace", "barely changes with f"),
+]
 
 LIMB_NAMES = {1: "RF (1)", 2: "LF (2)", 3: "RH (3)", 4: "LH (4)"}
 LIMB_COLORS = {1: "tab:red", 2: "tab:red", 3: "tab:blue", 4: "tab:blue"}  # fore red, hind blue (Fig. 4)
@@ -72,6 +79,162 @@ def fig_landing_bias(events: pd.DataFrame):
     return fig
 
 
+def _manifest(out_dir: Path) -> dict:
+    p = Path(out_dir) / "manifest.json"
+    return json.loads(p.read_text()) if p.is_file() else {}
+
+
+def _levels_by_run(man: dict) -> dict[str, list[dict]]:
+    return {r["run_id"]: r["config"].get("levels", []) for r in man.get("runs", []) if r["config"].get("levels")}
+
+
+def _step_size(man: dict) -> float:
+    runs = man.get("runs", [])
+    return runs[0]["config"]["step_size_s"] if runs else 1e-4
+
+
+def _fmt_range(vals) -> str:
+    vals = sorted(v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v)))
+    return f"{vals[0]:.3g}–{vals[-1]:.3g}" if vals else "not observed"
+
+
+def study_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
+    """Levels, transitions, return-map fixed points and the paper-vs-ours table, as DataFrames."""
+    out_dir = Path(out_dir)
+    store = ResultStore(out_dir)
+    runs, events = store.read("runs"), store.read("events")
+    man = _manifest(out_dir)
+    out: dict[str, pd.DataFrame] = {}
+    if not len(events) or not len(runs):
+        return out
+    lv_by_run = _levels_by_run(man)
+    levels = hysteresis.level_table(events, runs, lv_by_run, _step_size(man)) if lv_by_run else pd.DataFrame()
+    if len(levels):
+        out["levels"] = levels
+        out["transitions"] = hysteresis.detect_transitions(levels)
+    params = [c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")]
+    if "clamp_target_delta_13" in runs and runs["release_t"].notna().any() and params:
+        param = params[0]
+        pairs = hysteresis.return_map_pairs(events, runs, param)
+        out["return_map_pairs"] = pairs
+        out["fixed_points"] = hysteresis.fixed_point_table(pairs)
+    out["paper_vs_ours"] = paper_vs_ours(runs, out)
+    return out
+
+
+def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Measured values next to the paper's, from whatever this study's data can support."""
+    sweep = next((p for p in runs.get("sweep_parameter", pd.Series(dtype=str)).unique() if p), "")
+    if not sweep:
+        sweep = next((c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")), "")
+    ours: dict[str, str] = {}
+    levels = t.get("levels", pd.DataFrame())
+    fps = t.get("fixed_points", pd.DataFrame())
+    for gait in ("trot", "walk", "pace"):
+        vals = []
+        if len(levels):
+            vals += levels[(levels["settled"]) & (levels["gait"] == gait)]["delta_13"].tolist()
+        if len(fps):
+            vals += fps[(fps["stable"]) & (fps["gait"] == gait)]["delta_13"].tolist()
+        ours[f"{gait.capitalize()} Δ13"] = (f"{analysis.circ_mean(vals):.2f} rad (n = {len(vals)})" if vals
+                                            else "not observed")
+    tr = t.get("transitions", pd.DataFrame())
+    if sweep == "body.f" and len(tr):
+        up = tr[(tr["direction"] == "up") & (tr["gait_before"] == "trot") & (tr["gait_after"] == "walk")]
+        dn = tr[(tr["direction"] == "down") & (tr["gait_before"] == "walk") & (tr["gait_after"] == "trot")]
+        ours["Trot → walk as f increases"] = f"f ≈ {up['at'].mean():.2f}" if len(up) else "not observed"
+        ours["Walk → trot as f decreases"] = f"f ≈ {dn['at'].mean():.2f}" if len(dn) else "not observed"
+    if sweep == "controller.beta" and len(tr):
+        ours["Hysteresis in β at f = 2.6"] = "; ".join(
+            f"{r.direction}: {r.gait_before}→{r.gait_after} at β ≈ {r.at:.4f}" for r in tr.itertuples()) \
+            or "no transition"
+    if len(fps):
+        for gait in ("trot", "walk"):
+            ours[f"{gait.capitalize()} stable"] = "f " + _fmt_range(fps[(fps["stable"]) & (fps["gait"] == gait)]
+                                                                    ["value"].tolist())
+    if len(levels) and sweep == "body.f":
+        pace = levels[(levels["gait"] == "pace") & levels["settled"]]
+        if len(pace):
+            ours["Pace"] = (f"Δ13 {pace['delta_13'].min():.2f}–{pace['delta_13'].max():.2f} rad over f "
+                            f"{_fmt_range(pace['value'].tolist())}")
+    rows = [{"quantity": q, "paper": v, "ours": ours.get(q, "— (not measured by this study)")} for q, v in PAPER]
+    return pd.DataFrame(rows)
+
+
+def fig_hysteresis(events: pd.DataFrame, runs: pd.DataFrame, param: str, levels: pd.DataFrame):
+    """Δ13 at RH landings against the swept parameter, by direction, with arrows (Figs. 5a, 6)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    colors = {"up": "tab:orange", "down": "tab:purple"}
+    ev = events[(events["limb"] == 3)]
+    if param in ev:
+        for rid, e in ev.groupby("run_id", sort=False):
+            r = runs[runs["run_id"] == rid].iloc[0]
+            ax.plot(e[param], e["delta_13"], ".", ms=2, alpha=0.35, color=colors.get(r.get("direction"), "0.5"))
+    if len(levels):
+        for (rid, direction), lv in levels[~levels["settle"]].groupby(["run_id", "direction"], sort=False):
+            lv = lv.sort_values("level")
+            c = colors.get(direction, "0.3")
+            ax.plot(lv["value"], lv["delta_13"], "-", color=c, lw=1)
+            x, y = lv["value"].to_numpy(), lv["delta_13"].to_numpy()
+            for k in range(0, len(x) - 1, max(1, len(x) // 4)):
+                ax.annotate("", xy=(x[k + 1], y[k + 1]), xytext=(x[k], y[k]),
+                            arrowprops=dict(arrowstyle="->", color=c, lw=1.2))
+    for name, val in (("trot", 3.1), ("walk", 2.7), ("pace", 0.6)):
+        ax.axhline(val, color="0.75", lw=0.7, ls="--")
+    for d, c in colors.items():
+        ax.plot([], [], "-", color=c, label=f"{param} {d}")
+    ax.set(xlabel=param, ylabel="Δ13 at RH landing [rad]", ylim=(0, 2 * math.pi))
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
+    """Δ13_{n+1} against Δ13_n per swept value, fixed points filled (stable) or open (Fig. 7a)."""
+    values = sorted(pairs["value"].dropna().unique())
+    n = max(1, len(values))
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.1 * rows), squeeze=False)
+    for k, v in enumerate(values):
+        ax = axes[k // cols][k % cols]
+        p = pairs[pairs["value"] == v]
+        ax.plot(p["x"], p["y"], ".", ms=3, alpha=0.6)
+        ax.plot([0, 2 * math.pi], [0, 2 * math.pi], "k-", lw=0.6)
+        f = fps[fps["value"] == v] if len(fps) else fps
+        for r in f.itertuples():
+            ax.plot(r.delta_13, r.delta_13, "o", ms=7, mfc="k" if r.stable else "w", mec="k")
+        ax.set(title=f"{param} = {v:g}", xlim=(0, 2 * math.pi), ylim=(0, 2 * math.pi), xlabel="Δ13_n",
+               ylabel="Δ13_n+1")
+    for k in range(n, rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    fig.tight_layout()
+    return fig
+
+
+def fig_bifurcation(fps: pd.DataFrame, param: str):
+    """Stable (filled) and unstable (open) fixed points against the swept parameter (Fig. 7b)."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for stable, m in ((True, "k"), (False, "w")):
+        f = fps[fps["stable"] == stable]
+        ax.plot(f["value"], f["delta_13"], "o", mfc=m, mec="k", label="stable" if stable else "unstable")
+    ax.set(xlabel=param, ylabel="fixed point Δ13* [rad]", ylim=(0, 2 * math.pi))
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_bias_vs_delta(events: pd.DataFrame):
+    """Landing-phase bias per limb against Δ13: what pulls the gait (fore vs hind)."""
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    for limb in (1, 2, 3, 4):
+        e = events[events["limb"] == limb]
+        ax.plot(e["delta_13"], e["landing_phase_error"], ".", ms=2, alpha=0.4, color=LIMB_COLORS[limb],
+                label=LIMB_NAMES[limb])
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set(xlabel="Δ13 at the landing [rad]", ylabel="φ_land − φ_AEP [rad]", xlim=(0, 2 * math.pi))
+    ax.legend(fontsize=7, ncol=4)
+    return fig
+
+
 def tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
     """The report's tables as DataFrames (for use from Python)."""
     store = ResultStore(out_dir)
@@ -85,6 +248,7 @@ def tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
                     if c in runs]
             summ = runs[keep].merge(summ, on="run_id", how="left")
         out["gait"] = summ
+    out.update({k: v for k, v in study_tables(out_dir).items() if k != "return_map_pairs"})
     return out
 
 
@@ -95,26 +259,64 @@ def write_report(out_dir: str | Path, path: str | Path | None = None) -> Path:
     if not len(runs):
         raise FileNotFoundError(f"{out_dir}: no completed runs (no parts/*/run.parquet)")
     events = store.read("events")
-    man = json.loads((out_dir / "manifest.json").read_text()) if (out_dir / "manifest.json").is_file() else {}
+    man = _manifest(out_dir)
+    st = study_tables(out_dir)
     figs = []
     if len(events):
-        figs.append(("Δ13 at each landing of the right hindlimb (cf. Figs. 5-7)", _png(fig_delta13(events, runs))))
-        for rid, ev in events.groupby("run_id", sort=False):
-            figs.append((f"Footprint diagram, last 2 s, run {rid[:8]} (cf. Figs. 4, 5b)", _png(fig_footprint(ev))))
-            figs.append((f"Landing-phase bias φ_land − φ_AEP, run {rid[:8]}", _png(fig_landing_bias(ev))))
+        sweep = next((p for p in runs.get("sweep_parameter", pd.Series(dtype=str)).unique() if p), "")
+        params = [c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")]
+        if sweep:
+            figs.append((f"Hysteresis diagram: Δ13 against {sweep} (cf. Figs. 5a, 6)",
+                         _png(fig_hysteresis(events, runs, sweep, st.get("levels", pd.DataFrame())))))
+            tr = st.get("transitions", pd.DataFrame())
+            if len(tr):
+                r = tr.iloc[0]
+                lv = st["levels"]
+                t_jump = float(lv[(lv["run_id"] == r["run_id"]) & (lv["value"] == r["from_value"])]["t_end"].iloc[0])
+                ev = events[events["run_id"] == r["run_id"]]
+                figs.append((f"Footprint diagram across the {r['gait_before']} → {r['gait_after']} transition at "
+                             f"{sweep} ≈ {r['at']:.3g} (cf. Fig. 5b)",
+                             _png(fig_footprint(ev, t_end=t_jump + 2.0, window_s=4.0))))
+        if "fixed_points" in st:
+            param = params[0]
+            figs.append(("Return maps Δ13_n → Δ13_n+1 (cf. Fig. 7a)",
+                         _png(fig_return_maps(st["return_map_pairs"], st["fixed_points"], param))))
+            if len(st["fixed_points"]):
+                figs.append(("Stable and unstable gaits against the parameter (cf. Fig. 7b)",
+                             _png(fig_bifurcation(st["fixed_points"], param))))
+        if not sweep and "fixed_points" not in st:
+            figs.append(("Δ13 at each landing of the right hindlimb (cf. Figs. 5-7)",
+                         _png(fig_delta13(events, runs))))
+            for rid, ev in list(events.groupby("run_id", sort=False))[:4]:
+                figs.append((f"Footprint diagram, last 2 s, run {rid[:8]} (cf. Figs. 4, 5b)",
+                             _png(fig_footprint(ev))))
+                figs.append((f"Landing-phase bias φ_land − φ_AEP, run {rid[:8]}", _png(fig_landing_bias(ev))))
+        figs.append(("Landing-phase bias against Δ13, all runs (fore red, hind blue)",
+                     _png(fig_bias_vs_delta(events))))
     tabs = tables(out_dir)
+    order = ["paper_vs_ours", "transitions", "fixed_points", "gait", "levels", "runs"]
     parts = [f"<h1>{html.escape(man.get('study_file', str(out_dir)))}</h1>",
-             f"<p>git {html.escape(str(man.get('git_commit', '?')))}; FMU {html.escape(str(man.get('fmu', {}).get('model_name', '?')))} "
-             f"sha256 {html.escape(str(man.get('fmu', {}).get('sha256', '?'))[:16])}</p>"]
-    for name, df in tabs.items():
+             f"<p>git {html.escape(str(man.get('git_commit', '?')))}; FMU "
+             f"{html.escape(str(man.get('fmu', {}).get('model_name', '?')))} sha256 "
+             f"{html.escape(str(man.get('fmu', {}).get('sha256', '?'))[:16])}; {len(runs)} run(s), "
+             f"{int((runs['status'] == 'ok').sum())} ok</p>"]
+    for name in order:
+        df = tabs.get(name)
+        if df is None:
+            continue
+        if name == "runs":
+            keep = [c for c in ("run_id", "status", "reason", "direction", "initial_delta_13", "sweep_parameter",
+                                "clamp_target_delta_13", "nested_parameter", "nested_value", "sim_time_s",
+                                "wall_time_s", "distance_m", "mean_speed_m_s") if c in df]
+            df = df[keep + [c for c in df.columns if c.startswith("sweep.")]]
         parts.append(f"<h2>{html.escape(name)}</h2>" + df.to_html(index=False, float_format=lambda x: f"{x:.4g}",
                                                                  border=0, classes="t"))
     for title, b64 in figs:
         parts.append(f"<h2>{html.escape(title)}</h2><img src='data:image/png;base64,{b64}'/>")
     doc = ("<!doctype html><html><head><meta charset='utf-8'><title>cosim report</title><style>"
-           "body{font-family:sans-serif;max-width:60em;margin:auto}table.t{border-collapse:collapse;font-size:80%}"
-           "table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}</style></head><body>"
-           + "\n".join(parts) + "</body></html>")
+           "body{font-family:sans-serif;max-width:64em;margin:auto}table.t{border-collapse:collapse;font-size:80%}"
+           "table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}img{max-width:100%}</style></head>"
+           "<body>" + "\n".join(parts) + "</body></html>")
     path = Path(path) if path else out_dir / "report.html"
     path.write_text(doc)
     return path

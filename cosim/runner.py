@@ -39,9 +39,13 @@ def make_units(fmu_path: Path) -> dict[str, Unit]:
 
 
 def tunable_names(config: dict) -> dict[str, set[str]]:
+    """Parameters a run changes while it runs: they must be tunable."""
     out: dict[str, set[str]] = {}
-    for _, unit, values in config.get("schedule", []):
-        out.setdefault(unit, set()).update(values)
+    for e in config.get("schedule", []):
+        out.setdefault(e[1], set()).update(e[2])
+    for r in config.get("ramps", []):
+        out.setdefault(r["unit"], set()).add("T_st" if (r["unit"], r["name"]) == ("controller", "beta")
+                                             else r["name"])
     return out
 
 
@@ -81,9 +85,11 @@ def execute(spec: RunSpec, fmu_path: Path, source: str = "", progress: bool = Fa
         row.update(_param_columns(cfg))
         return RunOutput(row, pd.DataFrame(), None)
     body, ctrl = system.units["body"], system.units["controller"]
-    schedule = ParameterSchedule([tuple(e) for e in cfg.get("schedule", [])])
+    schedule = ParameterSchedule(cfg.get("schedule", []), cfg.get("ramps", []),
+                                 beta_t_sw=cfg["controller"].get("T_sw", 0.1))
     rec = cfg["record"]
-    landings = LandingRecorder(min_off_s=rec["min_off_s"], swept=lambda: dict(schedule.current),
+    fixed_sweep = dict(cfg.get("sweep", {}))
+    landings = LandingRecorder(min_off_s=rec["min_off_s"], swept=lambda: {**fixed_sweep, **schedule.current},
                                phi_aep=None)
     observers = [schedule, landings, FallDetector()]
     ts = None
@@ -119,7 +125,18 @@ def execute(spec: RunSpec, fmu_path: Path, source: str = "", progress: bool = Fa
 
 
 def _param_columns(cfg: dict) -> dict:
+    """The resolved parameters and the run's place in its study, as flat columns of runs.parquet."""
     out = {f"body.{k}": v for k, v in cfg["body"].items()}
     out.update({f"controller.{k}": v for k, v in cfg["controller"].items()})
     out["initial_delta_13"] = cfg.get("initial_delta_13")
+    out["direction"] = cfg.get("direction", "")
+    out["sweep_parameter"] = cfg.get("sweep_parameter", "")
+    clamp = cfg.get("clamp") or {}
+    out["clamp_target_delta_13"] = clamp.get("target_delta_13")
+    out["release_t"] = clamp["release_step"] * cfg["step_size_s"] if clamp else None
+    nested = cfg.get("nested") or {}
+    out["nested_parameter"] = nested.get("parameter", "")
+    out["nested_value"] = nested.get("value")
+    for k, v in cfg.get("sweep", {}).items():
+        out[f"sweep.{k}"] = v
     return out

@@ -1,0 +1,158 @@
+"""Hysteresis instruments: converged Δ13 per dwell level, transition detection, return maps,
+fixed points with stability (Figs. 5-7 of the paper).
+
+All angles in rad. Δ13 is on the circle [0, 2π); differences use the signed circular
+difference so that pace near 0 and near 2π is one gait.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .analysis import circ_diff, circ_mean, gait_label
+
+TWO_PI = 2 * math.pi
+
+
+# ---- staircase ramps: one converged value per dwell level ------------------------------
+
+def level_table(events: pd.DataFrame, runs: pd.DataFrame, levels_by_run: dict[str, list[dict]],
+                h: float, n_last: int = 5, tol: float = 0.1) -> pd.DataFrame:
+    """Per run and dwell level: the circular mean of Δ13 over the last ``n_last`` limb-3 landings
+    of the level, its spread, and whether it settled (spread < ``tol``)."""
+    rows = []
+    for rid, levels in levels_by_run.items():
+        ev = events[(events["run_id"] == rid) & (events["limb"] == 3)]
+        run = runs[runs["run_id"] == rid].iloc[0]
+        for k, lv in enumerate(levels):
+            t0, t1 = lv["start_step"] * h, lv["end_step"] * h
+            d = ev[(ev["t"] >= t0) & (ev["t"] < t1)]["delta_13"].to_numpy()[-n_last:]
+            if len(d) == 0:
+                continue
+            m = circ_mean(d)
+            spread = float(np.abs(circ_diff(d, m)).max())
+            rows.append({"run_id": rid, "direction": run.get("direction", ""),
+                         "initial_delta_13": run.get("initial_delta_13"), "level": k,
+                         "settle": bool(lv.get("settle", False)), "value": lv["value"], "t_end": t1,
+                         "delta_13": m, "spread": spread, "settled": spread < tol, "gait": gait_label(m)})
+    return pd.DataFrame(rows)
+
+
+def detect_transitions(levels: pd.DataFrame, jump: float = 0.2) -> pd.DataFrame:
+    """Transitions are jumps in converged Δ13 between consecutive dwell levels of one run.
+
+    A jump counts when |ΔΔ13| > ``jump`` rad and both levels settled; the gait labels before and
+    after are reported but do not decide the transition. The transition point is the midpoint
+    of the two parameter values.
+    """
+    out = []
+    if not len(levels):
+        return pd.DataFrame(columns=["run_id", "direction", "from_value", "to_value", "at", "delta_before",
+                                     "delta_after", "gait_before", "gait_after"])
+    for rid, lv in levels[~levels["settle"]].groupby("run_id", sort=False):
+        lv = lv.sort_values("level")
+        d, v, ok = lv["delta_13"].to_numpy(), lv["value"].to_numpy(), lv["settled"].to_numpy()
+        for k in range(1, len(lv)):
+            step = float(circ_diff(d[k], d[k - 1]))
+            if abs(step) > jump and ok[k] and ok[k - 1]:
+                out.append({"run_id": rid, "direction": lv["direction"].iloc[0], "from_value": v[k - 1],
+                            "to_value": v[k], "at": 0.5 * (v[k - 1] + v[k]), "delta_before": d[k - 1],
+                            "delta_after": d[k], "gait_before": gait_label(d[k - 1]),
+                            "gait_after": gait_label(d[k])})
+    return pd.DataFrame(out, columns=["run_id", "direction", "from_value", "to_value", "at", "delta_before",
+                                      "delta_after", "gait_before", "gait_after"])
+
+
+# ---- return maps -----------------------------------------------------------------------
+
+def return_map_pairs(events: pd.DataFrame, runs: pd.DataFrame, param: str | None = None) -> pd.DataFrame:
+    """Consecutive pairs (Δ13_n, Δ13_{n+1}) at limb-3 landings after each run's release.
+
+    The first pair starts at the Δ13 actually reached at release, not the clamp target.
+    """
+    rows = []
+    for _, run in runs.iterrows():
+        rid = run["run_id"]
+        rel = run.get("release_t")
+        rel = 0.0 if rel is None or (isinstance(rel, float) and math.isnan(rel)) else float(rel)
+        ev = events[(events["run_id"] == rid) & (events["limb"] == 3) & (events["t"] >= rel)]
+        d = ev["delta_13"].to_numpy()
+        value = run.get(f"sweep.{param}") if param else None
+        for k in range(len(d) - 1):
+            rows.append({"run_id": rid, "value": value, "n": k, "x": d[k], "y": d[k + 1],
+                         "clamped_run": run.get("clamp_target_delta_13") is not None
+                         and not (isinstance(run.get("clamp_target_delta_13"), float)
+                                  and math.isnan(run.get("clamp_target_delta_13")))})
+    return pd.DataFrame(rows, columns=["run_id", "value", "n", "x", "y", "clamped_run"])
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    x: float           # rad
+    slope: float       # P'(x*)
+    slope_se: float    # standard error of the slope
+    n: int             # points used
+    stable: bool       # |P'| < 1 with two standard errors to spare
+    ambiguous: bool    # the 2σ interval of the slope straddles ±1
+
+    @property
+    def gait(self) -> str:
+        return gait_label(self.x)
+
+
+def fixed_points(x: np.ndarray, y: np.ndarray, bandwidth: float = 0.15, grid: int = 720,
+                 min_points: int = 4) -> list[FixedPoint]:
+    """Fixed points of a 1-D circle map from scattered pairs y = P(x).
+
+    The drift g(x) = circ_diff(y, x) is smoothed by a Gaussian kernel of ``bandwidth`` rad on a
+    grid; each sign change from + to − or − to + of the smoothed drift is a crossing of the
+    diagonal. The slope P' there is a weighted linear fit of y against x (unwrapped around the
+    crossing) over points within one bandwidth, with its standard error.
+    """
+    x = np.mod(np.asarray(x, float), TWO_PI)
+    y = np.asarray(y, float)
+    if len(x) < min_points:
+        return []
+    g = circ_diff(y, x)
+    xs = np.linspace(0, TWO_PI, grid, endpoint=False)
+    dx = circ_diff(xs[:, None], x[None, :])
+    w = np.exp(-0.5 * (dx / bandwidth) ** 2)
+    wsum = w.sum(axis=1)
+    support = wsum > 1e-3
+    gs = np.where(support, (w * g).sum(axis=1) / np.maximum(wsum, 1e-300), np.nan)
+    out = []
+    for k in range(grid):
+        a, b = gs[k], gs[(k + 1) % grid]
+        if not (np.isfinite(a) and np.isfinite(b)) or a == 0 or np.sign(a) == np.sign(b):
+            continue
+        x0 = xs[k] + (TWO_PI / grid) * a / (a - b)
+        near = np.abs(circ_diff(x, x0)) < bandwidth
+        if near.sum() < min_points:
+            continue
+        xu = x0 + circ_diff(x[near], x0)
+        yu = x0 + circ_diff(y[near], x0)
+        A = np.c_[np.ones(near.sum()), xu - x0]
+        coef, res, *_ = np.linalg.lstsq(A, yu, rcond=None)
+        dof = max(1, near.sum() - 2)
+        resid = yu - A @ coef
+        s2 = float(resid @ resid) / dof
+        cov = s2 * np.linalg.pinv(A.T @ A)
+        slope, se = float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0)))
+        stable = abs(slope) + 2 * se < 1
+        ambiguous = (abs(slope) - 2 * se < 1) and not stable
+        out.append(FixedPoint(float(np.mod(x0, TWO_PI)), slope, se, int(near.sum()), stable, ambiguous))
+    return out
+
+
+def fixed_point_table(pairs: pd.DataFrame, bandwidth: float = 0.15) -> pd.DataFrame:
+    """Fixed points per swept value (Fig. 7b): one row per diagonal crossing."""
+    rows = []
+    for value, p in pairs.groupby("value", dropna=False, sort=True):
+        for fp in fixed_points(p["x"].to_numpy(), p["y"].to_numpy(), bandwidth):
+            rows.append({"value": value, "delta_13": fp.x, "slope": fp.slope, "slope_se": fp.slope_se,
+                         "points": fp.n, "stable": fp.stable, "ambiguous": fp.ambiguous, "gait": fp.gait})
+    return pd.DataFrame(rows, columns=["value", "delta_13", "slope", "slope_se", "points", "stable", "ambiguous",
+                                       "gait"])

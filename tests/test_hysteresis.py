@@ -1,0 +1,75 @@
+"""Transition detection and fixed-point extraction on data whose answers are known."""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import hysteresis
+
+TWO_PI = 2 * math.pi
+
+
+def known_map(x):
+    """P(x) = x + 0.2 sin(2(x − 1)): fixed points at 1 (P' = 1.4, unstable), 1 + π/2 (P' = 0.6, stable),
+    1 + π (unstable) and 1 + 3π/2 (stable)."""
+    return x + 0.2 * np.sin(2 * (x - 1))
+
+
+def test_fixed_points_and_stability_of_a_known_map():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, TWO_PI, 600)
+    y = known_map(x) + rng.normal(0, 0.005, x.size)
+    fps = hysteresis.fixed_points(x, y, bandwidth=0.15)
+    want = [(1.0, 1.4, False), (1 + math.pi / 2, 0.6, True), (1 + math.pi, 1.4, False),
+            (1 + 3 * math.pi / 2, 0.6, True)]
+    assert len(fps) == 4, fps
+    for fp, (x0, slope, stable) in zip(sorted(fps, key=lambda f: f.x), want):
+        assert abs(fp.x - x0) < 0.03
+        assert abs(fp.slope - slope) < 0.05 and fp.slope_se < 0.05
+        assert fp.stable is stable
+
+
+def test_fixed_point_across_zero_wraps():
+    rng = np.random.default_rng(2)
+    x = np.mod(rng.normal(0.0, 0.3, 300), TWO_PI)
+    y = np.mod(x - 0.5 * ((x + math.pi) % TWO_PI - math.pi), TWO_PI)  # contracts to 0 with slope 0.5
+    fps = hysteresis.fixed_points(x, y, bandwidth=0.15)
+    assert len(fps) == 1 and fps[0].stable and abs(fps[0].slope - 0.5) < 0.05
+    assert min(fps[0].x, TWO_PI - fps[0].x) < 0.02
+
+
+def test_no_fixed_point_when_the_map_drifts_one_way():
+    x = np.linspace(2.0, 3.0, 80)
+    assert hysteresis.fixed_points(x, x - 0.1) == []
+
+
+def levels_frame(values, deltas, direction="up", rid="r"):
+    return pd.DataFrame({"run_id": rid, "direction": direction, "initial_delta_13": 3.1,
+                         "level": range(len(values)), "settle": False, "value": values, "t_end": 0.0,
+                         "delta_13": deltas, "spread": 0.01, "settled": True,
+                         "gait": ["x"] * len(values)})
+
+
+def test_transition_detection_finds_the_jump_not_the_drift():
+    f = np.round(np.arange(2.0, 3.25, 0.1), 2)
+    d = np.where(f < 2.95, 3.1 - 0.02 * (f - 2.0), 2.7)  # slow drift, then a jump between 2.9 and 3.0
+    tr = hysteresis.detect_transitions(levels_frame(f, d))
+    assert len(tr) == 1
+    assert tr.iloc[0]["at"] == pytest.approx(2.95) and tr.iloc[0]["gait_before"] == "trot" \
+        and tr.iloc[0]["gait_after"] == "walk"
+
+
+def test_unsettled_levels_do_not_make_transitions():
+    f = np.array([2.0, 2.1, 2.2])
+    lv = levels_frame(f, [3.1, 2.0, 2.0])
+    lv.loc[1, "settled"] = False
+    assert len(hysteresis.detect_transitions(lv)) == 0
+
+
+def test_return_map_pairs_start_at_release():
+    ev = pd.DataFrame({"run_id": "a", "limb": 3, "t": [1.0, 1.4, 1.8, 2.2, 2.6],
+                       "delta_13": [2.0, 2.4, 2.5, 2.55, 2.6]})
+    runs = pd.DataFrame([{"run_id": "a", "release_t": 1.5, "clamp_target_delta_13": 2.45, "sweep.body.f": 2.6}])
+    p = hysteresis.return_map_pairs(ev, runs, "body.f")
+    assert p["x"].tolist() == [2.5, 2.55] and p["y"].tolist() == [2.55, 2.6] and (p["value"] == 2.6).all()
