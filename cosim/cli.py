@@ -25,7 +25,10 @@ def cmd_run(a) -> int:
     study = load_study(a.study, quick=a.quick)
     _validate(study)
     out = _out_dir(Path(a.study), a.out, a.quick)
-    store = run_study(study, out, progress=not a.no_progress)
+    if a.workers is not None and a.workers < 1:
+        raise CliError(f"--workers must be >= 1, got {a.workers}")
+    store = run_study(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
+                      scheduler=a.scheduler, timeout_s=a.timeout)
     runs = store.read("runs")
     n_fail = int((runs["status"] != "ok").sum()) if len(runs) else 0
     print(f"{len(runs)} run(s) in {out}: {len(runs) - n_fail} ok, {n_fail} failed")
@@ -62,6 +65,11 @@ def cmd_validate(a) -> int:
 
 def cmd_inspect(a) -> int:
     from .fmu_unit import read_fmu_description, variables_from_description
+    if a.contract:  # conformance table; exit 0 only when the FMU conforms
+        from .contract import check_fmu
+        rep = check_fmu(a.fmu, a.contract)
+        print(rep.table())
+        return 0 if rep.ok else 1
     md = read_fmu_description(a.fmu)
     vs = variables_from_description(md)
     print(f"{a.fmu}: FMI {md.fmiVersion}, model '{md.modelName}', GUID {md.guid}")
@@ -76,11 +84,38 @@ def cmd_inspect(a) -> int:
 
 
 def cmd_fmu_build(a) -> int:
-    from cpg_component.build import build_fmu
+    from cpg_component.build import BUILTINS, build_builtin
     from .paths import fmus_dir
     out = Path(a.out) if a.out else fmus_dir()
-    path = build_fmu(out_dir=out, name=a.name)
-    print(path)
+    names = list(BUILTINS) if a.all else [a.name]
+    for name in names:
+        if name not in BUILTINS:
+            raise CliError(f"fmu build --name: unknown built-in controller {name!r}; built-ins: "
+                           f"{', '.join(BUILTINS)}")
+    for name in names:
+        print(build_builtin(name, out))
+    return 0
+
+
+def cmd_status(a) -> int:
+    import json
+    from .results import ResultStore
+    d = Path(a.dir)
+    man = d / "manifest.json"
+    if not man.is_file():
+        raise CliError(f"{d}: no manifest.json (not a cosim output folder)")
+    runs = json.loads(man.read_text())["runs"]
+    store = ResultStore(d)
+    rows = store.read("runs")
+    status = dict(zip(rows["run_id"], rows["status"])) if len(rows) else {}
+    reason = dict(zip(rows["run_id"], rows["reason"])) if len(rows) else {}
+    n_ok = sum(1 for r in runs if status.get(r["run_id"]) == "ok")
+    n_fail = sum(1 for r in runs if r["run_id"] in status and status[r["run_id"]] != "ok")
+    print(f"{d}: {len(runs)} runs: {n_ok} done, {n_fail} failed, {len(runs) - n_ok - n_fail} pending")
+    for r in runs:
+        s = status.get(r["run_id"], "pending")
+        extra = f"  {reason[r['run_id']]}" if s == "failed" else ""
+        print(f"  {r['index']:4d} {r['run_id']} {s}{extra}")
     return 0
 
 
@@ -101,22 +136,39 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
     r.add_argument("--report", action="store_true", help="write report.html when done")
     r.add_argument("--no-progress", action="store_true", help="no progress output")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="worker processes of the embedded Dask LocalCluster "
+                   "(default: one per core)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
+    g.add_argument("--serial", action="store_true", help="run in this process, one run after another")
+    r.add_argument("--timeout", type=float, metavar="SECONDS", help="fail a run after this much wall time")
     r.set_defaults(fn=cmd_run)
+    st = sub.add_parser("status", help="done, failed and pending runs of an output folder",
+                        description="Compare an output folder with its manifest: which runs are done, failed "
+                                    "or still pending.")
+    st.add_argument("dir")
+    st.set_defaults(fn=cmd_status)
     v = sub.add_parser("validate", help="check a study without running it",
                        description="Parse the study, build/load the controller FMU, check every connection "
                                    "and parameter, and initialise the units once.")
     v.add_argument("study")
     v.add_argument("--quick", action="store_true", help="check the [quick] variant")
     v.set_defaults(fn=cmd_validate)
-    i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface.")
+    i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface, or "
+                       "with --contract check it against a contract (exit 0 only when it conforms, 1 if not).")
     i.add_argument("fmu")
+    i.add_argument("--contract", choices=["quadruped-controller"],
+                   help="check conformance to this contract (docs/controller-contract.md) and print a table")
     i.set_defaults(fn=cmd_inspect)
     f = sub.add_parser("fmu", help="FMU tools", description="Build the built-in controller FMUs.")
     fs = f.add_subparsers(dest="fmu_cmd", required=True)
-    b = fs.add_parser("build", help="build the phase-resetting CPG FMU from its C sources",
-                      description="Generate modelDescription.xml and the value-reference table, compile with "
-                                  "strict warnings, and write fmus/<name>.fmu (sources included).")
-    b.add_argument("--name", default="PhaseResetCPG", help="FMU to build (default PhaseResetCPG)")
+    b = fs.add_parser("build", help="build a built-in controller FMU (PhaseResetCPG, KuramotoCPG, PyOpenLoopGait)",
+                      description="C controllers: generate modelDescription.xml and the value-reference table, "
+                                  "compile with strict warnings and write fmus/<name>.fmu (sources included). "
+                                  "PyOpenLoopGait: package cpg_component/py_open_loop_gait.py with pythonfmu.")
+    b.add_argument("--name", default="PhaseResetCPG",
+                   help="built-in to build: PhaseResetCPG (default), KuramotoCPG or PyOpenLoopGait")
+    b.add_argument("--all", action="store_true", help="build every built-in controller")
     b.add_argument("--out", help="output folder (default fmus/)")
     b.set_defaults(fn=cmd_fmu_build)
     rp = sub.add_parser("report", help="write an HTML report of an output folder",

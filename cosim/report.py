@@ -139,12 +139,12 @@ def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame]) -> pd.DataFram
         ours[f"{gait.capitalize()} Δ13"] = (f"{analysis.circ_mean(vals):.2f} rad (n = {len(vals)})" if vals
                                             else "not observed")
     tr = t.get("transitions", pd.DataFrame())
-    if sweep == "body.f" and len(tr):
+    if sweep == "body.f" and "transitions" in t:
         up = tr[(tr["direction"] == "up") & (tr["gait_before"] == "trot") & (tr["gait_after"] == "walk")]
         dn = tr[(tr["direction"] == "down") & (tr["gait_before"] == "walk") & (tr["gait_after"] == "trot")]
         ours["Trot → walk as f increases"] = f"f ≈ {up['at'].mean():.2f}" if len(up) else "not observed"
         ours["Walk → trot as f decreases"] = f"f ≈ {dn['at'].mean():.2f}" if len(dn) else "not observed"
-    if sweep == "controller.beta" and len(tr):
+    if sweep == "controller.beta" and "transitions" in t:
         ours["Hysteresis in β at f = 2.6"] = "; ".join(
             f"{r.direction}: {r.gait_before}→{r.gait_after} at β ≈ {r.at:.4f}" for r in tr.itertuples()) \
             or "no transition"

@@ -27,9 +27,9 @@ def ensure_fmu(study: Study) -> Path:
     """The study's controller FMU; a built-in one is (re)built when missing or older than its sources."""
     path = study.fmu_path()
     if study.controller_fmu.startswith(BUILTIN_PREFIX):
-        from cpg_component.build import build_fmu, fmu_is_stale
-        if fmu_is_stale(path):
-            build_fmu(out_dir=path.parent, name=path.stem)
+        from cpg_component.build import build_builtin, is_stale
+        if is_stale(path.stem, path):
+            build_builtin(path.stem, path.parent)
     return path
 
 
@@ -71,7 +71,8 @@ def _phi_aep_reader(ctrl: Unit):
     return read
 
 
-def execute(spec: RunSpec, fmu_path: Path, source: str = "", progress: bool = False) -> RunOutput:
+def execute(spec: RunSpec, fmu_path: Path, source: str = "", progress: bool = False,
+            extra_observers: list | None = None) -> RunOutput:
     """Run one specification to the end (or to failure) and return its results; never raises for a
     failed run: a unit that cannot be built or initialised is also reported as a failed run."""
     cfg = spec.config
@@ -98,6 +99,7 @@ def execute(spec: RunSpec, fmu_path: Path, source: str = "", progress: bool = Fa
         observers.append(ts)
     if progress and cfg["steps"] * cfg["step_size_s"] > 5:
         observers.append(Progress(cfg["steps"], label=spec.run_id[:8]))
+    observers += list(extra_observers or [])
     master = Master(system, cfg["step_size_s"], cfg["scheme"], observers)
     try:
         master.initialize()

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 BUILTIN_PREFIX = "builtin:"
-BUILTIN_FMUS = ("PhaseResetCPG",)
+BUILTIN_FMUS = ("PhaseResetCPG", "KuramotoCPG", "PyOpenLoopGait")
 
 KINDS = ("single", "grid", "ramp", "return_map", "nested")
 

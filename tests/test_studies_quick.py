@@ -1,0 +1,45 @@
+"""Each quick study of studies/ runs end to end (on the embedded Dask cluster) and yields its report."""
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from cosim.execution import run_study
+from cosim.report import tables, write_report
+from cosim.study import load_study
+
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+
+
+@pytest.mark.parametrize("name", ["fig5_waist_stiffness", "fig6_duty_factor", "fig7_return_maps",
+                                  "fig8_body_parameters"])
+def test_quick_study_runs_and_reports(name, tmp_path):
+    study = load_study(STUDIES / f"{name}.toml", quick=True)
+    store = run_study(study, tmp_path, progress=False, serial=False, workers=2)
+    runs = store.read("runs")
+    assert len(runs) == len(study.runs()) and (runs["status"] == "ok").all(), runs[["status", "reason"]]
+    ev = pd.read_parquet(tmp_path / "events.parquet")
+    # per-landing diagnostics (issue 5) are in the events
+    for col in ("landing_phase_error", "euler_1", "euler_2", "theta_w", "hip_1_z", "hip_3_z", "delta_13"):
+        assert col in ev and ev[col].notna().all(), col
+    assert ev["landing_phase_error"].abs().max() < math.pi
+    t = tables(tmp_path)
+    assert "paper_vs_ours" in t and len(t["paper_vs_ours"]) == 9
+    if study.kind in ("ramp", "nested"):
+        swept = runs["sweep_parameter"].iloc[0]
+        assert swept in ev  # the swept parameter's current value at each landing
+        lv = t["levels"]
+        assert set(lv["value"].round(6)) >= {round(v, 6) for v in ev[swept].unique()}
+        # the staircase really moved the parameter in the direction of each run
+        for rid, e in ev.groupby("run_id"):
+            d = runs.set_index("run_id").loc[rid, "direction"]
+            vals = e.sort_values("t")[swept].to_numpy()
+            assert (vals[-1] - vals[0]) * (1 if d == "up" else -1) > 0
+    if study.kind == "return_map":
+        assert "fixed_points" in t
+        pairs = tables(tmp_path)  # noqa: F841 - tables are reproducible
+        r = runs.set_index("run_id")
+        assert r["release_t"].notna().all()
+    html = write_report(tmp_path).read_text()
+    assert html.count("<img") >= 2 and "paper_vs_ours" in html
