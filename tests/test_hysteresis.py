@@ -73,3 +73,43 @@ def test_return_map_pairs_start_at_release():
     runs = pd.DataFrame([{"run_id": "a", "release_t": 1.5, "clamp_target_delta_13": 2.45, "sweep.body.f": 2.6}])
     p = hysteresis.return_map_pairs(ev, runs, "body.f")
     assert p["x"].tolist() == [2.5, 2.55] and p["y"].tolist() == [2.55, 2.6] and (p["value"] == 2.6).all()
+
+
+def test_transition_detection_on_real_closed_loop_data(tmp_path, cpg_fmu):
+    """A staircase of the desired Δ*13 under a strong K13 coupling (Eq. 6) forces known jumps in the
+    closed loop; the detector must find them between the right levels and nowhere else."""
+    from cosim.execution import run_study
+    from cosim.report import study_tables
+    from cosim.study import load_study
+    p = tmp_path / "forced.toml"
+    p.write_text(f"""
+[study]
+name = "forced"
+kind = "ramp"
+[controller]
+fmu = "{cpg_fmu}"
+[controller.parameters]
+ramp_time = 1.0
+K_1_3 = 200.0
+K_2_4 = 200.0
+Delta_2_4 = 3.1
+[ramp]
+parameter = "controller.Delta_1_3"
+down = [3.1, 2.5]
+step = 0.3
+dwell_s = 2.4
+settle_s = 2.5
+initial_delta_13 = [3.1]
+[record]
+timeseries = []
+""")
+    store = run_study(load_study(p), tmp_path / "o", progress=False, serial=True)
+    import json
+    man = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    levels = {r["run_id"]: r["config"]["levels"] for r in man["runs"]}
+    # resets still make Δ13 alternate by up to ±0.3 rad around the clamp at each RH landing
+    lv = hysteresis.level_table(store.read("events"), store.read("runs"), levels, 1e-4, n_last=6, tol=0.35)
+    assert lv[~lv["settle"]]["settled"].all(), lv
+    tr = hysteresis.detect_transitions(lv, jump=0.2).sort_values("at", ascending=False)
+    assert tr["at"].round(6).tolist() == [2.95, 2.65]
+    assert (tr["delta_after"] < tr["delta_before"]).all()
