@@ -1,12 +1,13 @@
 """Run the same closed-loop study with each built-in controller and compare their gaits.
 
-    python -m cosim.compare_controllers OUTDIR [--duration 8] [--f 2.0 3.2] [--delta0 2.2]
+    python -m cosim.compare_controllers OUTDIR [--duration 8] [--f 2.0 3.2] [--delta0 2.2] [--figures DIR]
 
 For every controller x waist-stiffness parameter f (Eq. 8) this builds the FMU into
 OUTDIR/fmus, writes a study file OUTDIR/studies/<controller>-f<f>.toml that names it
 by path (the one-line swap of issue 8), runs it with cosim.execution.run_study, and
 writes OUTDIR/summary.csv, OUTDIR/summary.md (the table in docs/controllers.md) and
-the figures OUTDIR/delta13.png and OUTDIR/landing_phase.png.
+the figures OUTDIR/delta13.png and OUTDIR/landing_phase.png (copied, with summary.md,
+to --figures DIR, e.g. docs/figures, when given). Six 8 s runs take about 80 s.
 
 It shows the three cases of Aoi et al. (2011) Sec. II D: PyOpenLoopGait (neither Eq. 6
 nor Eq. 7) keeps the initial Delta_13; KuramotoCPG (Eq. 6 over all pairs, no Eq. 7)
@@ -146,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--f", type=float, nargs="+", default=[2.0, 3.2], help="waist stiffness parameters f [-]")
     ap.add_argument("--delta0", type=float, default=2.2, help="initial Delta_13 [rad]")
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    ap.add_argument("--figures", type=Path, help="also copy the PNGs and summary.md here (e.g. docs/figures)")
     a = ap.parse_args(argv)
     from cpg_component.build import build_builtin
     out: Path = a.out
@@ -169,9 +171,13 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['delta13_first']:.2f} | {r['delta13_end']:.2f} | {r['delta13_spread']:.2f} | "
                   f"{r['distance_m']:.2f} | {r['mean_speed_m_s']:.3f} |")
     (out / "summary.md").write_text("\n".join(md) + "\n")
-    for p in figures(out, results, a.delta0):
+    made = figures(out, results, a.delta0) + [out / "summary.md"]
+    if a.figures:
+        import shutil
+        a.figures.mkdir(parents=True, exist_ok=True)
+        made = [Path(shutil.copy2(p, a.figures / p.name)) for p in made]
+    for p in made:
         print(p)
-    print(out / "summary.md")
     return 0
 
 

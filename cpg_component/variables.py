@@ -1,9 +1,14 @@
-"""The one definition of the PhaseResetCPG FMU's variables.
+"""The one definition of the C controller FMUs' variables (PhaseResetCPG and KuramotoCPG).
 
-build.py generates from this list both modelDescription.xml and the C header
+build.py generates from these lists both modelDescription.xml and the C header
 ``config.h`` (value references and the value-reference -> struct-field table
 used by fmi2_framework.c), so the two cannot drift apart. The twin
 (twin.py) takes its parameter names and defaults from here as well.
+
+Both FMUs share the C model (src/model.c); they differ only in two structural
+flags written into config.h (phase resetting on/off, all-pairs coupling) and in
+the parameters listed here: KuramotoCPG replaces the 16 ``K_i_j`` by one ``K_all``
+and adds ``gait`` (a preset Delta*). MODELS maps each FMU name to its ModelDef.
 
 Equation numbers refer to Aoi, Yamashita & Tsuchiya, PRE 83, 061909 (2011).
 Limbs: 1 right fore, 2 left fore, 3 right hind, 4 left hind.
@@ -64,7 +69,22 @@ PHI0_DEFAULT = (math.pi / 2 + 0.1, 3 * math.pi / 2 + 0.1, 0.1, math.pi + 0.1)
 LIMB_NAMES = {1: "right fore", 2: "left fore", 3: "right hind", 4: "left hind"}
 
 
-def _build() -> list[Variable]:
+# Gait presets of KuramotoCPG: offsets psi_i (rad) with Delta*_ij = psi_i - psi_j, so that
+# [Delta_12 Delta_13 Delta_34] = [pi pi/2 pi] (walk), [pi pi pi] (trot), [pi 0 pi] (pace) (Sec. II B 3).
+# Index 0 is "custom" (Delta_i_j as set). Keep in step with GAIT_PSI in src/model.c.
+GAITS = {1: "walk", 2: "trot", 3: "pace"}
+GAIT_PSI = {1: (0.0, -math.pi, -math.pi / 2, -3 * math.pi / 2),
+            2: (0.0, -math.pi, -math.pi, -2 * math.pi),
+            3: (0.0, -math.pi, 0.0, -math.pi)}
+KURAMOTO_DEFAULT_GAIT = 1
+KURAMOTO_K_ALL = 10.0
+
+
+def _build(variant: str = "PhaseResetCPG") -> list[Variable]:
+    """The variable list of one FMU; *variant* is "PhaseResetCPG" or "KuramotoCPG"."""
+    if variant not in ("PhaseResetCPG", "KuramotoCPG"):
+        raise ValueError(f"unknown controller variant {variant!r}")
+    kuramoto = variant == "KuramotoCPG"
     v: list[Variable] = []
     P = lambda *a, **k: v.append(Variable(*a, causality="parameter", **k))  # noqa: E731
 
@@ -75,16 +95,29 @@ def _build() -> list[Variable]:
       description="stance duration when LP = AEP (Eq. 3); sets omega and beta")
     P("D", "Real", variability="tunable", c_field="par.D", unit="m", start=0.056,
       description="distance AEP-PEP after the stride ramp (Sec. II B 2)")
-    for i in range(1, 5):
-        for j in range(1, 5):
-            P(f"K_{i}_{j}", "Real", variability="tunable", c_field=f"par.K[{i-1}][{j-1}]",
-              unit="1/s", start=_K_DEFAULT.get((i, j), 0.0),
-              description=f"coupling gain K_{i}{j} >= 0 of Eq. 6")
-    for i in range(1, 5):
-        for j in range(1, 5):
-            P(f"Delta_{i}_{j}", "Real", variability="tunable", c_field=f"par.Delta[{i-1}][{j-1}]",
-              unit="rad", start=_DELTA_DEFAULT.get((i, j), 0.0),
-              description=f"desired phase difference Delta*_{i}{j} of Eqs. 6, 9")
+    if kuramoto:
+        P("gait", "Integer", variability="tunable", c_field="par.gait", unit="1", start=KURAMOTO_DEFAULT_GAIT,
+          description="prescribed gait Delta* [-]: 1 walk [pi pi/2 pi], 2 trot [pi pi pi], 3 pace [pi 0 pi] "
+                      "(= [Delta_12 Delta_13 Delta_34]); 0 = Delta_i_j as set")
+        P("K_all", "Real", variability="tunable", c_field="par.K_all", unit="1/s", start=KURAMOTO_K_ALL,
+          description="coupling gain K_ij >= 0 of Eq. 6, the same for every pair i != j (all-pairs coupling)")
+        psi = GAIT_PSI[KURAMOTO_DEFAULT_GAIT]
+        for i in range(1, 5):
+            for j in range(1, 5):
+                P(f"Delta_{i}_{j}", "Real", variability="tunable", c_field=f"par.Delta[{i-1}][{j-1}]",
+                  unit="rad", start=psi[i - 1] - psi[j - 1],
+                  description=f"desired phase difference Delta*_{i}{j} of Eq. 6, used only when gait = 0")
+    else:
+        for i in range(1, 5):
+            for j in range(1, 5):
+                P(f"K_{i}_{j}", "Real", variability="tunable", c_field=f"par.K[{i-1}][{j-1}]",
+                  unit="1/s", start=_K_DEFAULT.get((i, j), 0.0),
+                  description=f"coupling gain K_{i}{j} >= 0 of Eq. 6")
+        for i in range(1, 5):
+            for j in range(1, 5):
+                P(f"Delta_{i}_{j}", "Real", variability="tunable", c_field=f"par.Delta[{i-1}][{j-1}]",
+                  unit="rad", start=_DELTA_DEFAULT.get((i, j), 0.0),
+                  description=f"desired phase difference Delta*_{i}{j} of Eqs. 6, 9")
     P("ramp_time", "Real", variability="tunable", c_field="par.ramp_time", unit="s", start=3.0,
       description="stride ramp: D_eff grows as D (1 - cos(pi t/ramp_time))/2 from 0 (Sec. III A); 0 = no ramp")
     P("swing_height", "Real", variability="tunable", c_field="par.swing_height", unit="m", start=0.015,
@@ -144,7 +177,8 @@ def _build() -> list[Variable]:
           description=f"commanded tip of limb {i} relative to its hip, up")
     for i in range(1, 5):
         O(f"phi_land_{i}", "Real", variability="discrete", c_field=f"out.phi_land[{i-1}]", unit="rad",
-          description=f"phase phi_land of limb {i} just before its last reset (Eq. 7)")
+          description=(f"phase of limb {i} at its last touchdown (no reset: the phase runs on)" if kuramoto
+                       else f"phase phi_land of limb {i} just before its last reset (Eq. 7)"))
     O("D_eff", "Real", variability="continuous", c_field="out.D_eff", unit="m",
       description="current AEP-PEP distance after the stride ramp")
     for i in range(1, 5):
@@ -155,7 +189,9 @@ def _build() -> list[Variable]:
           description=f"limb {i} pattern mode [-]: 0 stance, 1 swing, 2 late descent below the stance line")
     for i in range(1, 5):
         O(f"landings_{i}", "Integer", variability="discrete", c_field=f"out.landings[{i-1}]", unit="1",
-          description=f"number of phase resets (Eq. 7) of limb {i} since initialization [-]")
+          description=(f"number of touchdowns (swing -> stance switches, no reset) of limb {i} since "
+                       f"initialization [-]" if kuramoto else
+                       f"number of phase resets (Eq. 7) of limb {i} since initialization [-]"))
     return v
 
 
@@ -170,3 +206,37 @@ def instantiation_token() -> str:
     """A GUID that changes whenever the variable definition changes."""
     digest = hashlib.sha256(repr(VARIABLES).encode()).hexdigest()
     return "{" + str(uuid.UUID(digest[:32])) + "}"
+
+
+@dataclass(frozen=True)
+class ModelDef:
+    """One C controller FMU built from the shared sources: its variables and structural flags."""
+    model_identifier: str
+    description: str
+    variables: tuple
+    reset_enabled: bool   # Eq. 7 phase resetting at landing
+    all_pairs: bool       # K_ij = K_all for every pair i != j, Delta* from a gait preset
+
+    @property
+    def value_reference(self) -> dict[str, int]:
+        return {v.name: vr for vr, v in enumerate(self.variables)}
+
+    def instantiation_token(self) -> str:
+        if self.model_identifier == MODEL_IDENTIFIER:
+            return instantiation_token()  # unchanged for PhaseResetCPG
+        key = repr((self.model_identifier, self.reset_enabled, self.all_pairs, self.variables))
+        digest = hashlib.sha256(key.encode()).hexdigest()
+        return "{" + str(uuid.UUID(digest[:32])) + "}"
+
+
+MODELS: dict[str, ModelDef] = {
+    "PhaseResetCPG": ModelDef(
+        "PhaseResetCPG",
+        "Phase-resetting CPG of Aoi, Yamashita and Tsuchiya, PRE 83, 061909 (2011), Sec. II B",
+        tuple(VARIABLES), reset_enabled=True, all_pairs=False),
+    "KuramotoCPG": ModelDef(
+        "KuramotoCPG",
+        "CPG of Aoi et al. (2011) without phase resetting: all-pairs coupling (Eq. 6) to a prescribed gait; "
+        "touchdown switches swing to stance but leaves the phase alone (Sec. II D)",
+        tuple(_build("KuramotoCPG")), reset_enabled=False, all_pairs=True),
+}

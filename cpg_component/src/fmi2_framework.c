@@ -42,7 +42,7 @@ typedef struct {
     int init_dirty; /* parameters changed in initialization mode: outputs to recompute */
 } Snapshot;
 
-#define SNAPSHOT_MAGIC 0x43504731u /* "CPG1" */
+#define SNAPSHOT_MAGIC (CPG_RESET_ENABLED ? 0x43504731u /* "CPG1" */ : 0x4b555231u /* "KUR1" */)
 
 typedef struct {
     Snapshot s;
@@ -114,6 +114,8 @@ static void set_defaults(Instance *c) {
         if (v->type == CPG_TYPE_REAL) *(double *)field_ptr(c, (fmi2ValueReference)vr) = v->start;
         else *(int *)field_ptr(c, (fmi2ValueReference)vr) = (int)v->start;
     }
+    c->s.model.par.reset_enabled = CPG_RESET_ENABLED; /* structure of this FMU (config.h) */
+    c->s.model.par.all_pairs = CPG_ALL_PAIRS;
     c->s.init_dirty = 1;
 }
 
@@ -483,7 +485,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     }
     memcpy(&magic, serializedState, sizeof magic);
     if (magic != SNAPSHOT_MAGIC) {
-        LOG_ERROR(c, "fmi2DeSerializeFMUstate: not a PhaseResetCPG state");
+        LOG_ERROR(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
         return fmi2Error;
     }
     if (!*FMUstate) *FMUstate = fw_alloc(&c->cb, sizeof(Snapshot));
@@ -625,8 +627,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
         cpg_do_step(&c->s.model, communicationStepSize);
         for (i = 0; i < CPG_N_LIMBS; i++)
             if (c->s.model.out.landings[i] != before[i])
-                fw_log(c, fmi2OK, "logEvents", "t = %.6f s: limb %d landed at phase %.6f rad, reset to phi_AEP",
-                       c->s.start_time + cpg_elapsed(&c->s.model), i + 1, c->s.model.out.phi_land[i]);
+                fw_log(c, fmi2OK, "logEvents", "t = %.6f s: limb %d landed at phase %.6f rad%s",
+                       c->s.start_time + cpg_elapsed(&c->s.model), i + 1, c->s.model.out.phi_land[i],
+                       CPG_RESET_ENABLED ? ", reset to phi_AEP" : " (no reset)");
     } else {
         cpg_do_step(&c->s.model, communicationStepSize);
     }

@@ -6,6 +6,11 @@
  * descent below the stance line, straight stance line LP -> PEP, 2-link inverse kinematics.
  *
  * cpg_component/twin.py implements the same arithmetic in the same order; keep them in step.
+ *
+ * The same code is KuramotoCPG when the framework sets par.reset_enabled = 0 and par.all_pairs = 1
+ * (from its generated config.h): g2 = 0 (no resetting; a touchdown still switches the leg from swing
+ * to stance, and the stance line then runs from the touchdown phase to 2pi), K_ij = K_all for all
+ * pairs i != j and Delta*_ij = psi_i - psi_j from a gait preset (or Delta as set, gait = 0).
  */
 #include "model.h"
 
@@ -76,36 +81,66 @@ int cpg_check_parameters(const CPGParameters *p, char *msg, size_t msg_len) {
         FAIL("internal_step = %g s must be >= 0", p->internal_step);
     if (p->knee_dir_fore != 1 && p->knee_dir_fore != -1) FAIL("knee_dir_fore = %d must be +1 or -1", p->knee_dir_fore);
     if (p->knee_dir_hind != 1 && p->knee_dir_hind != -1) FAIL("knee_dir_hind = %d must be +1 or -1", p->knee_dir_hind);
+    if (p->gait < 0 || p->gait > 3) FAIL("gait = %d must be 0 (Delta_i_j as set), 1 walk, 2 trot or 3 pace", p->gait);
+    if (!(p->K_all >= 0.0 && isfinite(p->K_all))) FAIL("K_all = %g 1/s must be finite and >= 0 (Eq. 6)", p->K_all);
     return 0;
 }
 
 /* ---------- rhythm generator ---------- */
 
+/* Gait presets psi_i (rad), Delta*_ij = psi_i - psi_j; rows 1..3 = walk, trot, pace.
+ * Keep in step with GAIT_PSI in cpg_component/variables.py. */
+static const double GAIT_PSI[4][CPG_N_LIMBS] = {
+    {0.0, 0.0, 0.0, 0.0},
+    {0.0, -CPG_PI, -0.5 * CPG_PI, -1.5 * CPG_PI},
+    {0.0, -CPG_PI, -CPG_PI, -CPG_TWO_PI},
+    {0.0, -CPG_PI, 0.0, -CPG_PI},
+};
+
+/* The coupling of Eq. 6 in force: K and Delta as set, or (all_pairs) K_all and the gait preset. */
+static void coupling(const CPGParameters *p, double K[CPG_N_LIMBS][CPG_N_LIMBS],
+                     double Delta[CPG_N_LIMBS][CPG_N_LIMBS]) {
+    int i, j;
+    for (i = 0; i < CPG_N_LIMBS; i++)
+        for (j = 0; j < CPG_N_LIMBS; j++) {
+            if (!p->all_pairs) {
+                K[i][j] = p->K[i][j];
+                Delta[i][j] = p->Delta[i][j];
+                continue;
+            }
+            K[i][j] = i == j ? 0.0 : p->K_all;
+            Delta[i][j] = p->gait > 0 ? GAIT_PSI[p->gait][i] - GAIT_PSI[p->gait][j] : p->Delta[i][j];
+        }
+}
+
 /* Right-hand side of Eq. 2 between landings (g2 = 0): omega + g1_i, Eq. 6. */
-static void phase_velocity(const CPGParameters *p, double omega, const double phi[], double dphi[]) {
+static void phase_velocity(double K[CPG_N_LIMBS][CPG_N_LIMBS], double Delta[CPG_N_LIMBS][CPG_N_LIMBS],
+                           double omega, const double phi[], double dphi[]) {
     int i, j;
     for (i = 0; i < CPG_N_LIMBS; i++) {
         double g1 = 0.0;
         for (j = 0; j < CPG_N_LIMBS; j++)
-            if (p->K[i][j] != 0.0) g1 -= p->K[i][j] * sin(phi[i] - phi[j] - p->Delta[i][j]);
+            if (K[i][j] != 0.0) g1 -= K[i][j] * sin(phi[i] - phi[j] - Delta[i][j]);
         dphi[i] = omega + g1;
     }
 }
 
 /* Classical RK4 over h in n_sub equal substeps. */
 static void integrate_phases(const CPGParameters *p, double phi[], double h, int n_sub) {
+    double K[CPG_N_LIMBS][CPG_N_LIMBS], Delta[CPG_N_LIMBS][CPG_N_LIMBS];
     double omega = cpg_omega(p);
     double dt = h / (double)n_sub, half = 0.5 * dt, sixth = dt / 6.0;
     double k1[CPG_N_LIMBS], k2[CPG_N_LIMBS], k3[CPG_N_LIMBS], k4[CPG_N_LIMBS], y[CPG_N_LIMBS];
     int s, i;
+    coupling(p, K, Delta);
     for (s = 0; s < n_sub; s++) {
-        phase_velocity(p, omega, phi, k1);
+        phase_velocity(K, Delta, omega, phi, k1);
         for (i = 0; i < CPG_N_LIMBS; i++) y[i] = phi[i] + half * k1[i];
-        phase_velocity(p, omega, y, k2);
+        phase_velocity(K, Delta, omega, y, k2);
         for (i = 0; i < CPG_N_LIMBS; i++) y[i] = phi[i] + half * k2[i];
-        phase_velocity(p, omega, y, k3);
+        phase_velocity(K, Delta, omega, y, k3);
         for (i = 0; i < CPG_N_LIMBS; i++) y[i] = phi[i] + dt * k3[i];
-        phase_velocity(p, omega, y, k4);
+        phase_velocity(K, Delta, omega, y, k4);
         for (i = 0; i < CPG_N_LIMBS; i++) phi[i] = phi[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
 }
@@ -233,17 +268,25 @@ void cpg_do_step(CPGModel *m, double h) {
             m->st.t_last_touch[i] = t_now;
         }
         if (m->st.mode[i] == CPG_SWING && m->st.phi[i] >= phi_aep) m->st.mode[i] = CPG_LATE;
+        if (!p->reset_enabled && m->st.mode[i] == CPG_LATE && m->st.phi[i] >= CPG_TWO_PI) {
+            /* no resetting: a foot that found no ground by the PEP phase starts its next swing */
+            m->st.phi[i] = fmod(m->st.phi[i], CPG_TWO_PI);
+            m->st.mode[i] = CPG_SWING;
+            m->st.armed[i] = 0;
+            m->st.t_last_touch[i] = t_now;
+        }
         if (m->st.mode[i] == CPG_STANCE) continue; /* contact chatter in stance is ignored */
 
-        /* (3) landing -> phase resetting, Eq. 7: phi_i jumps to phi_AEP; LP = tip at this instant */
+        /* (3) landing -> phase resetting, Eq. 7: phi_i jumps to phi_AEP; LP = tip at this instant.
+         * Without resetting the phase runs on and the stance line starts at the touchdown phase. */
         if (contact && m->st.armed[i]) {
             double x, z;
             tip_target(m, i, D_eff, phi_aep, &x, &z);
             m->st.lp_x[i] = x;
             m->st.lp_z[i] = z;
             m->out.phi_land[i] = wrap_2pi(m->st.phi[i]);
-            m->st.phi[i] = phi_aep;
-            m->st.phi_start[i] = phi_aep;
+            if (p->reset_enabled) m->st.phi[i] = phi_aep;
+            m->st.phi_start[i] = m->st.phi[i];
             m->st.mode[i] = CPG_STANCE;
             m->out.landings[i] += 1;
         } else if (contact) {

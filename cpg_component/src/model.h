@@ -32,6 +32,12 @@ typedef struct {
     double reach_fraction;             /* 1 */
     double internal_step;              /* s, 0 = communication step */
     int knee_dir_fore, knee_dir_hind;  /* +1 knee forward (theta2 > 0), -1 backward */
+    /* KuramotoCPG only (zero, i.e. unused, in PhaseResetCPG) */
+    int gait;                          /* 0: Delta as set; 1 walk, 2 trot, 3 pace preset */
+    double K_all;                      /* 1/s, K_ij for every pair i != j when all_pairs */
+    /* structure: set by fmi2_framework.c from config.h, not FMU variables */
+    int reset_enabled;                 /* 1: Eq. 7 phase resetting at landing; 0: none */
+    int all_pairs;                     /* 1: K_ij = K_all (i != j) and Delta* from gait */
 } CPGParameters;
 
 typedef struct {

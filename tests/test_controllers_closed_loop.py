@@ -1,0 +1,97 @@
+"""Issue 8: each built-in controller in closed loop with the Exudyn body, through the study path.
+
+One short study (4 s, T_sw = 0.1 s, T_st = 0.3 s, initial Delta_13 = 2.2 rad) per controller and
+waist-stiffness parameter f (Eq. 8). The paper's point (Sec. II D, IV): without phase resetting
+Delta_13 is set by the coupling (KuramotoCPG: its Delta*_13) or the initial state
+(PyOpenLoopGait), not by the body; with resetting (PhaseResetCPG) the body moves it.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from cosim.cli import main as cosim_main
+from cosim.compare_controllers import circ_dist, study_toml, summarize
+from cosim.execution import run_study
+from cosim.study import load_study
+from cpg_component.build import build_builtin
+
+DELTA0 = 2.2           # rad, initial Delta_13
+DURATION = 4.0         # s
+WALK_D13 = math.pi / 2  # KuramotoCPG's default gait (walk): Delta*_13
+RUNS = [("KuramotoCPG", 2.0), ("KuramotoCPG", 3.2), ("PhaseResetCPG", 2.0), ("PhaseResetCPG", 3.2),
+        ("PyOpenLoopGait", 2.6)]
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    d = tmp_path_factory.mktemp("closed_loop")
+    fmus = {c: build_builtin(c, d / "fmus") for c in dict.fromkeys(c for c, _ in RUNS)}
+    out = {}
+    for c, f in RUNS:
+        p = d / f"{c}-{f}.toml"
+        p.write_text(study_toml(fmus[c], f, DELTA0, DURATION, name=f"{c}-{f}"))
+        store = run_study(load_study(p), d / f"out-{c}-{f}", progress=False)
+        ev, runs = store.read("events"), store.read("runs")
+        assert runs.loc[0, "status"] == "ok", (c, f, runs.loc[0, "reason"])
+        out[(c, f)] = (ev, runs, summarize(ev, runs, last_s=1.5))
+    return out
+
+
+def _limb1_after(ev, t0):
+    e = ev[(ev["limb"] == 1) & (ev["t"] >= t0)]
+    assert len(e) >= 5
+    return e
+
+
+@pytest.mark.parametrize("f", [2.0, 3.2])
+def test_kuramoto_delta13_stays_at_the_coupling_value_whatever_f(results, f):
+    ev, runs, s = results[("KuramotoCPG", f)]
+    e = _limb1_after(ev, 1.0)
+    assert max(circ_dist(x, WALK_D13) for x in e["delta_13"]) < 0.05
+    assert runs.loc[0, "distance_m"] > 0.3  # it walks
+
+
+def test_kuramoto_delta13_does_not_depend_on_f(results):
+    a = results[("KuramotoCPG", 2.0)][2]["delta13_end"]
+    b = results[("KuramotoCPG", 3.2)][2]["delta13_end"]
+    assert circ_dist(a, b) < 0.02
+
+
+def test_kuramoto_touchdowns_do_not_reset_the_phase(results):
+    ev = results[("KuramotoCPG", 2.0)][0]
+    landed = ev.apply(lambda r: r[f"phase_{int(r['limb'])}"], axis=1).to_numpy()
+    omega_h = 2 * math.pi / 0.4 * 1e-4
+    # the phase right after the touchdown is the touchdown phase plus at most one step's advance
+    assert np.all(np.abs(landed - ev["phi_land"].to_numpy()) <= omega_h * 1.5 + 1e-9)
+    assert np.std(landed) > 0.01  # landings happen at varying phases, not at phi_AEP
+
+
+@pytest.mark.parametrize("f", [2.0, 3.2])
+def test_phase_reset_cpg_lets_the_body_move_delta13(results, f):
+    ev, _, s = results[("PhaseResetCPG", f)]
+    landed = ev.apply(lambda r: r[f"phase_{int(r['limb'])}"], axis=1)
+    assert np.allclose(landed, math.pi / 2, atol=1e-9)  # Eq. 7: reset to phi_AEP
+    assert circ_dist(s["delta13_end"], DELTA0) > 0.5  # the body moved it away from the initial value
+
+
+def test_open_loop_python_controller_keeps_the_initial_delta13(results):
+    ev, runs, _ = results[("PyOpenLoopGait", 2.6)]
+    assert len(ev) >= 20  # landings detected from body contacts (no landing counters)
+    assert np.allclose(ev["delta_13"], DELTA0, atol=1e-6)
+    assert runs.loc[0, "distance_m"] > 0.3
+
+
+def test_unknown_parameter_for_a_swapped_controller_lists_its_parameters(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("COSIM_FMU_DIR", str(tmp_path / "fmus"))  # builtin: is built here by ensure_fmu
+    p = tmp_path / "bad.toml"
+    p.write_text(study_toml("builtin:KuramotoCPG", 2.0, DELTA0, 0.01, extra={"K_1_2": 10.0}))
+    assert cosim_main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "has no parameter 'K_1_2'" in err and str(p) in err
+    assert "its parameters are:" in err and "K_all" in err and "gait" in err
+    assert (tmp_path / "fmus" / "KuramotoCPG.fmu").is_file()
+    store = run_study(load_study(p), tmp_path / "out", progress=False)
+    runs = store.read("runs")
+    assert runs.loc[0, "status"] == "failed" and "K_1_2" in runs.loc[0, "reason"]
+    assert "K_all" in runs.loc[0, "reason"]
