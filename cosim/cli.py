@@ -40,9 +40,16 @@ def cmd_run(a) -> int:
 
 def _validate(study) -> list[str]:
     """Everything short of running: FMU present and loadable, connections, parameters, initialisation."""
+    from .contract import check_fmu
     from .runner import build_system, ensure_fmu
     from .master import Master
+    from .system import ValidationError
     fmu = ensure_fmu(study)
+    h = study.runs()[0].config["step_size_s"]
+    report = check_fmu(fmu, "quadruped-controller", step_size_s=h)
+    if not report.ok:
+        raise ValidationError([f"controller FMU {fmu} (controller.fmu): {r.item}: expected {r.expected}, "
+                               f"found {r.found}" for r in report.problems], str(study.path))
     lines = []
     for spec in study.runs():
         system = build_system(spec.config, fmu, source=str(study.path))

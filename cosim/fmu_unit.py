@@ -122,6 +122,7 @@ class FmuUnit(Unit):
         self._vars = variables_from_description(md)
         self.log: list[str] = []
         self._pending_params: dict[str, float] = {}
+        self._worst = 0  # worst status seen: 3 error, 4 fatal
 
         unzip = extract_once(self.path, self.sha256)
         try:
@@ -161,8 +162,17 @@ class FmuUnit(Unit):
         try:
             return fn()
         except Exception as e:
+            self._note_status(getattr(e, "status", 3))
             msgs = "; ".join(self.log[n0:]) or str(e)
             raise UnitError(self.name, call, f"{self.path.name}: {msgs}") from None
+
+    def _note_status(self, st: int) -> None:
+        """After fmi2Error only fmi2FreeInstance (and reset/getters) may follow; after fmi2Fatal
+        nothing may (FMI 2.0, sec. 2.1.3), so terminate must not call into the FMU."""
+        if st >= 4:
+            self._worst = max(self._worst, 4)
+        elif st == 3:
+            self._worst = max(self._worst, 3)
 
     # ---- lifecycle -----------------------------------------------------
     def _set_parameters_impl(self, values: dict[str, float]) -> None:
@@ -194,21 +204,25 @@ class FmuUnit(Unit):
     def _step_impl(self) -> None:
         st = self._do_step(self._c, self.n * self._h, self._h, 1)
         if st > _WARNING:
+            self._note_status(st)
             raise StepFailed(self.name, "fmu-error",
                              f"fmi2DoStep at t={self.n * self._h:.4f} s returned {_STATUS[st] if st < 6 else st}"
                              + ("; " + "; ".join(self.log[-3:]) if self.log else ""))
 
     def _terminate_impl(self) -> None:
         if getattr(self, "_instantiated", False):
-            try:
-                self._fmu.terminate()
-            except Exception:
-                pass
+            self._instantiated = False
+            if self._worst >= 4:  # after fmi2Fatal no call is allowed, not even fmi2FreeInstance
+                return
+            if self._worst < 3:
+                try:
+                    self._fmu.terminate()
+                except Exception:
+                    pass
             try:
                 self._fmu.freeInstance()
             except Exception:
                 pass
-            self._instantiated = False
 
     def __del__(self):
         try:
@@ -228,8 +242,12 @@ class FmuUnit(Unit):
         n, vr, get, _, ptr = self._arrays(vs, out)
         c, name, unit = self._c, vs[0].name if vs else "", self.name
 
+        note = self._note_status
+
         def getter() -> None:
-            if get(c, vr, n, ptr) > _WARNING:
+            st = get(c, vr, n, ptr)
+            if st > _WARNING:
+                note(st)
                 raise UnitError(unit, "fmi2Get", f"failed reading {n} variables starting at '{name}'")
         getter._keep = (vr, ptr, out)  # keep ctypes objects alive with the closure
         return getter
@@ -238,8 +256,12 @@ class FmuUnit(Unit):
         n, vr, _, set_, ptr = self._arrays(vs, buf)
         c, name, unit = self._c, vs[0].name if vs else "", self.name
 
+        note = self._note_status
+
         def setter() -> None:
-            if set_(c, vr, n, ptr) > _WARNING:
+            st = set_(c, vr, n, ptr)
+            if st > _WARNING:
+                note(st)
                 raise UnitError(unit, "fmi2Set", f"failed setting {n} variables starting at '{name}'")
         setter._keep = (vr, ptr, buf)
         return setter
