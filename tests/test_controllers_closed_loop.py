@@ -95,3 +95,37 @@ def test_unknown_parameter_for_a_swapped_controller_lists_its_parameters(tmp_pat
     runs = store.read("runs")
     assert runs.loc[0, "status"] == "failed" and "K_1_2" in runs.loc[0, "reason"]
     assert "K_all" in runs.loc[0, "reason"]
+
+
+@pytest.mark.parametrize("controller", ["KuramotoCPG", "PyOpenLoopGait", "PhaseResetCPG"])
+def test_quick_fig5_study_runs_with_each_controller(controller, tmp_path):
+    """The one-line swap in studies/fig5_waist_stiffness.toml, and the paper's point in the events:
+    without resetting, Δ13 is set by the coupling (or the initial state), not by f."""
+    import math
+    from pathlib import Path
+    from cosim.analysis import circ_diff
+    from cosim.execution import run_study
+    from cosim.study import load_study
+    src = Path(__file__).resolve().parent.parent / "studies" / "fig5_waist_stiffness.toml"
+    text = src.read_text()
+    assert 'fmu = "builtin:PhaseResetCPG"' in text
+    p = tmp_path / src.name
+    p.write_text(text.replace('fmu = "builtin:PhaseResetCPG"', f'fmu = "builtin:{controller}"'))
+    store = run_study(load_study(p, quick=True), tmp_path / "o", progress=False, serial=False, workers=2)
+    runs = store.read("runs")
+    if controller == "PyOpenLoopGait":  # open loop has no feedback: it may fall, but only by falling
+        assert runs["reason"].str.startswith(("completed", "fall")).all(), runs["reason"].tolist()
+    else:
+        assert (runs["status"] == "ok").all(), runs["reason"].tolist()
+    ev = store.read("events")
+    late = ev[(ev["limb"] == 3) & (ev["t"] > 6.0)]  # after the stride ramp and the first level
+    assert late["body.f"].nunique() >= 2  # the staircase of f went on during these landings
+    dev = {
+        "KuramotoCPG": circ_diff(late["delta_13"], math.pi / 2),   # the coupling's walk Δ*13
+        "PyOpenLoopGait": circ_diff(late["delta_13"], 3.1),        # the study's initial Δ13
+        "PhaseResetCPG": circ_diff(late["delta_13"], 3.1),
+    }[controller]
+    if controller == "PhaseResetCPG":
+        assert abs(dev).max() > 0.5  # the body moved it
+    else:
+        assert abs(dev).max() < 0.05
