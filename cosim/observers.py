@@ -37,12 +37,14 @@ def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
 
 
 @numba.njit(cache=True)
-def _counted_landings(contact, prev, off_steps, last_fall, n, counts, prev_counts):
-    """Bit i set when the controller's landing counter of limb i went up (its Eq. 7 reset);
-    contact edges are still tracked for lift-off times."""
-    _detect_landings(contact, prev, off_steps, last_fall, n, 1 << 62)
+def _rising_contacts(contact, prev, off_steps, last_fall, n):
+    """Bit i set when contact i rose on this step; tracks lift-off times like _detect_landings."""
+    return _detect_landings(contact, prev, off_steps, last_fall, n, 0)
+
+
+def _counter_changes(counts, prev_counts) -> int:
     mask = 0
-    for i in range(counts.shape[0]):
+    for i in range(len(counts)):
         if counts[i] != prev_counts[i]:
             mask |= 1 << i
             prev_counts[i] = counts[i]
@@ -113,13 +115,17 @@ class LandingRecorder(Observer):
         contact, prev, off, fall = self._contact, self._prev, self._off, self._last_fall
         get, min_off, unit, record = self._contact_get, self._min_off, master.units[self.body], self._record
         if self._counted:
-            cget, counts, pcounts, detect = self._count_get, self._count, self._prev_count, _counted_landings
+            # A controller's landing (touchdown) counter only moves on a step where that contact rose
+            # (docs/controller-contract.md), so the counters are read only on such steps.
+            cget, counts, pcounts, rising = self._count_get, self._count, self._prev_count, _rising_contacts
 
             def hook():
-                cget()
-                mask = detect(contact, prev, off, fall, unit.n, counts, pcounts)
-                if mask:
-                    record(master, mask)
+                get()
+                if rising(contact, prev, off, fall, unit.n):
+                    cget()
+                    mask = _counter_changes(counts, pcounts)
+                    if mask:
+                        record(master, mask)
             return hook
         detect = _detect_landings
 
