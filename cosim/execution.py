@@ -169,7 +169,9 @@ def run_study(study: Study, out_dir: Path, progress: bool = True, stream=None, s
     todo = [r for r in runs if r.run_id not in done]
     if done:
         stream.write(f"{len(runs) - len(todo)} of {len(runs)} runs already complete in {out_dir}; resuming\n")
-    bar = _Bar(len(todo), stream, progress and bool(todo))
+    if not serial and scheduler is None and len(todo) <= 1:
+        serial = True  # a cluster for one run only costs its start-up; results are the same
+    bar = _Bar(len(todo), stream, progress and len(todo) > 1)
 
     def finished(spec: RunSpec, out: RunOutput) -> None:
         store.write_run(spec.run_id, out.run_row, out.events, out.timeseries)
