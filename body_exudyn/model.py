@@ -86,6 +86,9 @@ class TreeData:
         self.jt = np.array(jt, dtype=np.int64)
         self.parent = np.array(parent, dtype=np.int64)
         self.off, self.com, self.mass, self.inertia = off, com, mass, inertia
+        # the two halves that the waist joint separates (bodies with their legs)
+        self.front_links = [5] + [LIMB_JOINT[(i, j)] for i in (1, 2) for j in (1, 2)]
+        self.rear_links = [6] + [LIMB_JOINT[(i, j)] for i in (3, 4) for j in (1, 2)]
         self.tip_local = np.array([[0.0, 0.0, -p.l_lower]] * 4)
         self.I = np.concatenate([self.jt, self.parent, np.array(TIP_LINK), np.array(HIP_LINK)]).astype(np.int64)
         self.G = np.zeros(K.G_LEN)
@@ -137,8 +140,20 @@ class TreeData:
         v[0:3] = np.cross([1.0, 0, 0], c - w_pt)
         v[IDX_WAIST] = -1.0
         I_f = float(v @ M @ v)
+        # Each half rocking on its feet: roll inertia about the ground line under the body axis
+        # (world x axis at y = 0, z = 0), I = sum over links of I_xx,com + m (y^2 + z^2).
+        halves = {"front": self.front_links, "rear": self.rear_links}
+        I_g = {}
+        for h, links in halves.items():
+            tot = 0.0
+            for k in links:
+                c = os_[k] + Rs[k] @ self.com[k]
+                Iw = Rs[k] @ self.inertia[k] @ Rs[k].T
+                tot += Iw[0, 0] + self.mass[k] * (c[1] ** 2 + c[2] ** 2)
+            I_g[h] = tot
         return {"kappa0": float(kappa0), "I_front_axis": I_f, "I_rear_axis": float(I_r),
-                "I_red": I_f * I_r / (I_f + I_r)}
+                "I_red": I_f * I_r / (I_f + I_r), "I_front_ground": I_g["front"], "I_rear_ground": I_g["rear"],
+                "kappa0_ground": I_g["front"] * I_g["rear"] / (I_g["front"] + I_g["rear"])}
 
 
 class ExudynModel:

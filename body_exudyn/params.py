@@ -36,6 +36,9 @@ class BodyParams:
     knee_dir_fore: float = 1.0   # +1: fore knees forward (theta2 > 0), -1 backward (as the CPG)
     knee_dir_hind: float = -1.0  # -1: hind knees backward (theta2 < 0) (docs/cpg.md defaults)
     # ---- tunable -------------------------------------------------------------
+    kappa0_mode: float = 0.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free
+                                 # (legs locked), 1 halves rocking on their feet (docs/body.md)
+    kappa0_set: float = math.nan  # kg m^2, kappa0 of Eq. (8) given directly; NaN: computed by kappa0_mode
     f: float = 3.0               # Hz, waist natural frequency, Eq. (8)
     zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
     kappa_leg: float = 100.0     # N m/rad, shared limb P gain, Eq. (4)
@@ -53,7 +56,8 @@ class BodyParams:
 
     FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
              "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
-             "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind")
+             "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind", "kappa0_mode",
+             "kappa0_set")
     TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
                "D_TL_x", "D_TL_y", "D_TL_z", "contact_on", "fall_height")
 
@@ -93,7 +97,7 @@ def check_value(name: str, value: float) -> str | None:
         v = float(value)
     except (TypeError, ValueError):
         return f"parameter '{name}' must be a number, got {value!r}"
-    if math.isnan(v) and not name.startswith(("kappa_", "sigma_", "theta0_")):
+    if math.isnan(v) and not name.startswith(("kappa_", "sigma_", "theta0_")) and name != "kappa0_set":
         return f"parameter '{name}' must not be NaN"
     if math.isinf(v):
         return f"parameter '{name}' must be finite, got {v}"
@@ -101,6 +105,10 @@ def check_value(name: str, value: float) -> str | None:
         return f"parameter '{name}' must be > 0, got {v}"
     if (name in nonneg or name.startswith(("kappa_", "sigma_"))) and v < 0:
         return f"parameter '{name}' must be >= 0, got {v}"
+    if name == "kappa0_set" and not (math.isnan(v) or v > 0):
+        return f"parameter 'kappa0_set' must be > 0 (or NaN: computed), got {v}"
+    if name == "kappa0_mode" and v not in (0.0, 1.0):
+        return f"parameter 'kappa0_mode' must be 0 (free-free roll mode) or 1 (halves on their feet), got {v}"
     if name in ("knee_dir_fore", "knee_dir_hind") and v not in (1.0, -1.0):
         return f"parameter '{name}' must be +1 or -1, got {v}"
     if name == "contact_on" and v not in (0.0, 1.0):

@@ -35,6 +35,10 @@ _PARAM_DOC = {
     "stance_depth0": ("m", "initial tip depth below the hip (IK standing posture)"),
     "knee_dir_fore": ("1", "initial posture: +1 fore knees forward (theta2 > 0), -1 backward"),
     "knee_dir_hind": ("1", "initial posture: +1 hind knees forward, -1 backward (CPG default)"),
+    "kappa0_mode": ("1", "roll mode whose natural frequency is f (Eq. 8): 0 free-free with legs locked, "
+                         "1 the two halves rocking on their feet (ground-line inertia)"),
+    "kappa0_set": ("kg.m2", "kappa0 of Eq. (8) given directly (e.g. held constant across body sizes); "
+                            "NaN: computed by kappa0_mode"),
     "f": ("Hz", "waist natural frequency f, Eq. (8)"),
     "zeta0": ("1", "waist damping ratio zeta0, Eq. (8)"),
     "kappa_leg": ("N.m/rad", "shared limb P gain kappa, Eq. (4)"),
@@ -65,7 +69,12 @@ def _build_variables(p: BodyParams) -> dict[str, Variable]:
             vs.append((f"theta0_{i}_{j}", R, PAR, FIX, "rad", math.nan,
                        f"initial angle of joint {j} of limb {i}; NaN: IK standing posture"))
     vs.append(("kappa0", R, CALC, FIX, "kg.m2",
-               None, "effective waist roll inertia kappa0 of Eq. (8) (free-free roll mode, legs locked)"))
+               None, "kappa0 of Eq. (8) in use (kappa0_set, or kappa0_free / kappa0_ground by kappa0_mode)"))
+    vs.append(("kappa0_free", R, CALC, FIX, "kg.m2", None,
+               "effective inertia of the free-free waist roll mode, legs locked (kappa0_mode = 0)"))
+    vs.append(("kappa0_ground", R, CALC, FIX, "kg.m2", None,
+               "reduced roll inertia I_f I_r/(I_f + I_r) of the halves about the ground line under the body "
+               "axis (kappa0_mode = 1)"))
     vs.append(("kappa_w", R, CALC, TUN, "N.m/rad", None, "waist stiffness kappa0 (2 pi f)^2, Eq. (8)"))
     vs.append(("sigma_w", R, CALC, TUN, "N.m.s/rad", None, "waist damping 2 kappa0 zeta0 (2 pi f), Eq. (8)"))
     vs.append(("total_mass", R, CALC, FIX, "kg", None, "total mass of the model"))
@@ -197,7 +206,8 @@ class BodyUnit(Unit):
         p = self.p
         if self.model is None:
             wi = self.td.waist_inertias(self._q_standing())
-            self.kappa0 = wi["kappa0"]
+            computed = wi["kappa0_ground"] if p.kappa0_mode == 1.0 else wi["kappa0"]
+            self.kappa0 = computed if math.isnan(p.kappa0_set) else p.kappa0_set
             self.waist_info = wi
         w = 2 * math.pi * p.f
         kw, sw = self.kappa0 * w * w, 2 * self.kappa0 * p.zeta0 * w     # Eq. (8)
@@ -210,6 +220,8 @@ class BodyUnit(Unit):
         S[K.S_CONTACT_ON] = p.contact_on
         vi = self._vindex
         self.V[vi["kappa0"]], self.V[vi["kappa_w"]], self.V[vi["sigma_w"]] = self.kappa0, kw, sw
+        self.V[vi["kappa0_free"]] = self.waist_info["kappa0"]
+        self.V[vi["kappa0_ground"]] = self.waist_info["kappa0_ground"]
         self.V[vi["total_mass"]] = self.td.total_mass
         for (i, j) in LIMB_JOINT:
             self.V[vi[f"kappa_{i}_{j}"]] = p.kappa(i, j)

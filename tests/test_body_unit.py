@@ -73,7 +73,8 @@ def test_free_fall_follows_g_t2_over_2():
 @pytest.mark.parametrize("f", [2.0, 5.0])
 def test_waist_free_oscillation_frequency_and_damping(f):
     zeta = 0.1
-    u = BodyUnit(gravity=0.0, contact_on=0.0, hip_height0=0.5, theta_w0=0.01, f=f, zeta0=zeta)
+    # kappa0_mode = 0: kappa0 is the free-free roll-mode inertia, so f is this oscillation's frequency
+    u = BodyUnit(gravity=0.0, contact_on=0.0, hip_height0=0.5, theta_w0=0.01, f=f, zeta0=zeta, kappa0_mode=0.0)
     u.initialize(H)
     n = int(3.0 / f / H)
     th = run(u, n, ["theta_w"])[:, 0]
@@ -91,8 +92,34 @@ def test_waist_free_oscillation_frequency_and_damping(f):
     assert abs(u.get("sigma_w") - 2 * k0 * zeta * 2 * math.pi * f) < 1e-12
 
 
+def test_kappa0_ground_is_the_reduced_roll_inertia_about_the_ground_line():
+    """Independent check from Table I geometry: box bodies and cylinder links in the IK standing posture."""
+    u = BodyUnit(kappa0_mode=1.0)
+    p = u.p
+    hz = p.hip_height0  # body COM plane height (hip_z = 0)
+
+    def half(limbs):
+        I = p.m_body * (p.body_width ** 2 + p.body_height ** 2) / 12 + p.m_body * hz ** 2
+        for i in limbs:
+            t1, t2 = p.standing_angles(i)
+            y = -p.body_width / 2 if i in (1, 3) else p.body_width / 2
+            for m, L, a, z_top in ((p.m_upper, p.l_upper, t1, hz),
+                                   (p.m_lower, p.l_lower, t1 + t2, hz - p.l_upper * math.cos(t1))):
+                r = p.link_radius
+                Ixx = m * (3 * r * r + L * L) / 12 * math.cos(a) ** 2 + m * r * r / 2 * math.sin(a) ** 2
+                zc = z_top - L / 2 * math.cos(a)
+                I += Ixx + m * (y * y + zc * zc)
+        return I
+    If, Ir = half((1, 2)), half((3, 4))
+    assert abs(u.get("kappa0_ground") / (If * Ir / (If + Ir)) - 1) < 1e-9
+    assert u.get("kappa0") == u.get("kappa0_ground")
+    assert BodyUnit(kappa0_set=0.02).get("kappa0") == 0.02
+    with pytest.raises(UnitError, match="kappa0_mode"):
+        BodyUnit(kappa0_mode=2.0)
+
+
 def test_kappa0_is_reported_and_f_is_tunable_between_steps():
-    u = BodyUnit()
+    u = BodyUnit(kappa0_mode=0.0)
     k0 = u.get("kappa0")
     assert 1e-3 < k0 < 3e-3
     u.initialize(H)
