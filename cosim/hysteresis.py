@@ -104,13 +104,16 @@ class FixedPoint:
 
 
 def fixed_points(x: np.ndarray, y: np.ndarray, bandwidth: float = 0.15, grid: int = 720,
-                 min_points: int = 4) -> list[FixedPoint]:
+                 min_points: int = 8) -> list[FixedPoint]:
     """Fixed points of a 1-D circle map from scattered pairs y = P(x).
 
     The drift g(x) = circ_diff(y, x) is smoothed by a Gaussian kernel of ``bandwidth`` rad on a
     grid; each sign change from + to − or − to + of the smoothed drift is a crossing of the
     diagonal. The slope P' there is a weighted linear fit of y against x (unwrapped around the
-    crossing) over points within one bandwidth, with its standard error.
+    crossing) over points within one bandwidth, with its standard error. Crossings with fewer
+    than ``min_points`` points within a bandwidth are not reported, and two crossings closer
+    than half a bandwidth (a wiggle of the smoothed drift about zero, below the resolution)
+    are both dropped.
     """
     x = np.mod(np.asarray(x, float), TWO_PI)
     y = np.asarray(y, float)
@@ -144,7 +147,12 @@ def fixed_points(x: np.ndarray, y: np.ndarray, bandwidth: float = 0.15, grid: in
         stable = abs(slope) + 2 * se < 1
         ambiguous = (abs(slope) - 2 * se < 1) and not stable
         out.append(FixedPoint(float(np.mod(x0, TWO_PI)), slope, se, int(near.sum()), stable, ambiguous))
-    return out
+    close = set()
+    for a in range(len(out)):
+        b = (a + 1) % len(out)
+        if a != b and abs(circ_diff(out[a].x, out[b].x)) < bandwidth / 2:
+            close |= {a, b}
+    return [fp for k, fp in enumerate(out) if k not in close]
 
 
 def fixed_point_table(pairs: pd.DataFrame, bandwidth: float = 0.15) -> pd.DataFrame:
