@@ -36,13 +36,13 @@ class BodyParams:
     knee_dir_fore: float = 1.0   # +1: fore knees forward (theta2 > 0), -1 backward (as the CPG)
     knee_dir_hind: float = -1.0  # -1: hind knees backward (theta2 < 0) (docs/cpg.md defaults)
     # ---- tunable -------------------------------------------------------------
-    kappa0_mode: float = 0.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free
+    kappa0_mode: float = 1.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free
                                  # (legs locked), 1 halves rocking on their feet (docs/body.md)
     kappa0_set: float = math.nan  # kg m^2, kappa0 of Eq. (8) given directly; NaN: computed by kappa0_mode
     f: float = 3.0               # Hz, waist natural frequency, Eq. (8)
     zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
-    kappa_leg: float = 100.0     # N m/rad, shared limb P gain, Eq. (4)
-    sigma_leg: float = 0.3       # N m s/rad, shared limb D gain, Eq. (4)
+    kappa_leg: float = 10.0      # N m/rad, shared limb P gain, Eq. (4); calibrated (docs/calibration.md)
+    sigma_leg: float = 0.1       # N m s/rad, shared limb D gain, Eq. (4); calibrated
     K_TL_x: float = 1.0e5        # N/m, Eq. (A8); tangential, stiff so tips rarely slip (docs/body.md)
     K_TL_y: float = 1.0e5
     K_TL_z: float = 3.0e4

@@ -134,7 +134,7 @@ def test_kappa0_is_reported_and_f_is_tunable_between_steps():
 # ---------------------------------------------------------------- energy
 def test_energy_conserved_without_damping_and_contact():
     p = dict(gravity=0.0, contact_on=0.0, hip_height0=1.0, theta_w0=0.15, zeta0=0.0, f=4.0,
-             sigma_leg=0.0, kappa_leg=20.0, knee_dir_hind=1.0)
+             sigma_leg=0.0, kappa_leg=20.0, knee_dir_hind=1.0, kappa0_mode=0.0)
     for i in LIMBS:
         p[f"theta0_{i}_1"] = -0.3 + 0.1 * i
     u = BodyUnit(**p)
@@ -324,12 +324,13 @@ def test_getters_and_setters_allocate_nothing():
 
 def test_per_joint_gain_overrides_and_shared_gains():
     u = BodyUnit()
-    u.set_parameters({"kappa_leg": 80.0, "kappa_2_1": 50.0, "sigma_3_2": 0.1})
+    from body_exudyn.params import BodyParams
+    u.set_parameters({"kappa_leg": 80.0, "kappa_2_1": 50.0, "sigma_3_2": 0.25})
     assert u.get("kappa_1_1") == 80.0 and u.get("kappa_2_1") == 50.0
-    assert u.get("sigma_3_2") == 0.1 and u.get("sigma_1_1") == 0.3
+    assert u.get("sigma_3_2") == 0.25 and u.get("sigma_1_1") == BodyParams().sigma_leg
     u.initialize(H)
     from body_exudyn import kernels as K
     from body_exudyn.model import LIMB_JOINT
     assert u.S[K.S_KP + LIMB_JOINT[(2, 1)]] == 50.0 and u.S[K.S_KP + LIMB_JOINT[(4, 2)]] == 80.0
     u.set_parameters({"sigma_leg": 0.5})      # tunable between steps
-    assert u.S[K.S_KD + LIMB_JOINT[(1, 1)]] == 0.5 and u.S[K.S_KD + LIMB_JOINT[(3, 2)]] == 0.1
+    assert u.S[K.S_KD + LIMB_JOINT[(1, 1)]] == 0.5 and u.S[K.S_KD + LIMB_JOINT[(3, 2)]] == 0.25
