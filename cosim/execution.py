@@ -211,7 +211,7 @@ def _run_dask(todo, fmu: Path, source: str, finished, bar: _Bar, workers, schedu
             client = Client(scheduler, timeout="20s")
         else:
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=40)
             client = Client(cluster)
         try:
