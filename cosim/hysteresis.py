@@ -41,29 +41,67 @@ def level_table(events: pd.DataFrame, runs: pd.DataFrame, levels_by_run: dict[st
     return pd.DataFrame(rows)
 
 
-def detect_transitions(levels: pd.DataFrame, jump: float = 0.2) -> pd.DataFrame:
+def detect_transitions(levels: pd.DataFrame, min_jump: float = 0.05, factor: float = 3.0) -> pd.DataFrame:
     """Transitions are jumps in converged Δ13 between consecutive dwell levels of one run.
 
-    A jump counts when |ΔΔ13| > ``jump`` rad and both levels settled; the gait labels before and
-    after are reported but do not decide the transition. The transition point is the midpoint
-    of the two parameter values.
+    The threshold comes from the run's own data: a level-to-level change is a jump when it is
+    larger than ``factor`` times the median absolute change of that run (the slow drift of a
+    branch) and larger than ``min_jump`` rad; both levels must have settled. Consecutive jumps in
+    the same sense are one transition (a jump spread over two levels). The transition point is
+    the midpoint of the parameter values on either side; ``sense`` says whether Δ13 fell
+    (e.g. the paper's trot 3.1 → walk 2.7) or rose. Gait labels before and after are reported
+    but do not decide the transition.
     """
+    cols = ["run_id", "direction", "from_value", "to_value", "at", "delta_before", "delta_after", "jump",
+            "sense", "gait_before", "gait_after"]
     out = []
     if not len(levels):
-        return pd.DataFrame(columns=["run_id", "direction", "from_value", "to_value", "at", "delta_before",
-                                     "delta_after", "gait_before", "gait_after"])
+        return pd.DataFrame(columns=cols)
     for rid, lv in levels[~levels["settle"]].groupby("run_id", sort=False):
         lv = lv.sort_values("level")
         d, v, ok = lv["delta_13"].to_numpy(), lv["value"].to_numpy(), lv["settled"].to_numpy()
-        for k in range(1, len(lv)):
-            step = float(circ_diff(d[k], d[k - 1]))
-            if abs(step) > jump and ok[k] and ok[k - 1]:
-                out.append({"run_id": rid, "direction": lv["direction"].iloc[0], "from_value": v[k - 1],
-                            "to_value": v[k], "at": 0.5 * (v[k - 1] + v[k]), "delta_before": d[k - 1],
-                            "delta_after": d[k], "gait_before": gait_label(d[k - 1]),
-                            "gait_after": gait_label(d[k])})
-    return pd.DataFrame(out, columns=["run_id", "direction", "from_value", "to_value", "at", "delta_before",
-                                      "delta_after", "gait_before", "gait_after"])
+        steps = np.array([float(circ_diff(d[k], d[k - 1])) for k in range(1, len(d))])
+        if not len(steps):
+            continue
+        thr = max(min_jump, factor * float(np.median(np.abs(steps))))
+        k = 1
+        while k < len(d):
+            st = steps[k - 1]
+            if abs(st) > thr and ok[k] and ok[k - 1]:
+                k1 = k
+                while k1 + 1 < len(d) and ok[k1 + 1] and abs(steps[k1]) > thr and np.sign(steps[k1]) == np.sign(st):
+                    k1 += 1
+                a, b = k - 1, k1
+                total = float(circ_diff(d[b], d[a]))
+                out.append({"run_id": rid, "direction": lv["direction"].iloc[0], "from_value": v[a],
+                            "to_value": v[b], "at": 0.5 * (v[a] + v[a + 1]),  # the jump's onset
+                            "delta_before": d[a], "delta_after": d[b], "jump": total,
+                            "sense": "falls" if total < 0 else "rises", "gait_before": gait_label(d[a]),
+                            "gait_after": gait_label(d[b])})
+                k = k1 + 1
+            else:
+                k += 1
+    return pd.DataFrame(out, columns=cols)
+
+
+def branch_values(levels: pd.DataFrame, transitions: pd.DataFrame) -> dict[str, list[float]]:
+    """Settled Δ13 on the branches either side of each walk/trot transition (by the run's data).
+
+    In a run whose Δ13 falls at its transition, the levels before it are on the upper branch and
+    those after on the lower branch; in a run whose Δ13 rises, the other way round. The paper's
+    trot (3.1) is its upper branch and its walk (2.7) the lower one.
+    """
+    out: dict[str, list[float]] = {"upper": [], "lower": []}
+    for _, tr in transitions.iterrows():
+        lv = levels[(levels["run_id"] == tr["run_id"]) & ~levels["settle"] & levels["settled"]]
+        before = lv[lv["value"] * (1 if tr["direction"] == "up" else -1)
+                    <= tr["from_value"] * (1 if tr["direction"] == "up" else -1)]["delta_13"].tolist()
+        after = lv[lv["value"] * (1 if tr["direction"] == "up" else -1)
+                   >= tr["to_value"] * (1 if tr["direction"] == "up" else -1)]["delta_13"].tolist()
+        hi, lo = (before, after) if tr["sense"] == "falls" else (after, before)
+        out["upper"] += hi
+        out["lower"] += lo
+    return out
 
 
 # ---- return maps -----------------------------------------------------------------------

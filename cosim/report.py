@@ -140,10 +140,22 @@ def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame]) -> pd.DataFram
                                             else "not observed")
     tr = t.get("transitions", pd.DataFrame())
     if sweep == "body.f" and "transitions" in t:
-        up = tr[(tr["direction"] == "up") & (tr["gait_before"] == "trot") & (tr["gait_after"] == "walk")]
-        dn = tr[(tr["direction"] == "down") & (tr["gait_before"] == "walk") & (tr["gait_after"] == "trot")]
-        ours["Trot → walk as f increases"] = f"f ≈ {up['at'].mean():.2f}" if len(up) else "not observed"
-        ours["Walk → trot as f decreases"] = f"f ≈ {dn['at'].mean():.2f}" if len(dn) else "not observed"
+        # The paper's trot (3.1) lies above its walk (2.7): trot -> walk is a fall of Δ13 between
+        # branches near π, walk -> trot a rise; pace-region jumps are not walk/trot transitions.
+        near = (tr["delta_before"].between(2.3, 3.6)) & (tr["delta_after"].between(2.3, 3.6)) if len(tr) else []
+        up = tr[near & (tr["direction"] == "up") & (tr["sense"] == "falls")] if len(tr) else tr
+        dn = tr[near & (tr["direction"] == "down") & (tr["sense"] == "rises")] if len(tr) else tr
+
+        def desc(x):
+            return (f"f ≈ {x['at'].mean():.2f} (Δ13 {x['delta_before'].mean():.2f} → {x['delta_after'].mean():.2f}, "
+                    f"{len(x)} run(s))") if len(x) else "not observed"
+        ours["Trot → walk as f increases"] = desc(up)
+        ours["Walk → trot as f decreases"] = desc(dn)
+        br = hysteresis.branch_values(levels, pd.concat([up, dn]))
+        for gait, key in (("Trot", "upper"), ("Walk", "lower")):
+            if br[key]:
+                ours[f"{gait} Δ13"] = (f"{analysis.circ_mean(br[key]):.2f} rad ({min(br[key]):.2f}–"
+                                       f"{max(br[key]):.2f}; the {key} branch of the f hysteresis)")
     if sweep == "controller.beta" and "transitions" in t:
         ours["Hysteresis in β at f = 2.6"] = "; ".join(
             f"{r.direction}: {r.gait_before}→{r.gait_after} at β ≈ {r.at:.4f}" for r in tr.itertuples()) \

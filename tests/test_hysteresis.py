@@ -113,3 +113,15 @@ timeseries = []
     tr = hysteresis.detect_transitions(lv, jump=0.2).sort_values("at", ascending=False)
     assert tr["at"].round(6).tolist() == [2.95, 2.65]
     assert (tr["delta_after"] < tr["delta_before"]).all()
+
+
+def test_branches_either_side_of_a_transition():
+    f = np.round(np.arange(2.0, 3.25, 0.1), 2)
+    up = levels_frame(f, np.where(f < 3.05, 3.25, 2.95), "up", "u")
+    down = levels_frame(f[::-1], np.where(f[::-1] > 2.25, 2.95 + 0.1 * (3.2 - f[::-1]) / 1.2, 3.25), "down", "d")
+    lv = pd.concat([up, down], ignore_index=True)
+    tr = hysteresis.detect_transitions(lv)
+    assert sorted(tr["at"].round(6)) == [2.25, 3.05]
+    assert set(tr.set_index("direction")["sense"].items()) == {("up", "falls"), ("down", "rises")}
+    br = hysteresis.branch_values(lv, tr)
+    assert min(br["upper"]) == 3.25 and max(br["lower"]) < 3.1 and min(br["lower"]) == 2.95
