@@ -174,29 +174,34 @@ def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame]) -> pd.DataFram
 
 
 def fig_hysteresis(events: pd.DataFrame, runs: pd.DataFrame, param: str, levels: pd.DataFrame):
-    """Δ13 at RH landings against the swept parameter, by direction, with arrows (Figs. 5a, 6)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    """Δ13 at RH landings against the swept parameter, by direction, with arrows (Figs. 5a, 6):
+    the full circle on the left, the walk/trot band (2.3-3.6 rad) enlarged on the right."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.3]})
     colors = {"up": "tab:orange", "down": "tab:purple"}
     ev = events[(events["limb"] == 3)]
-    if param in ev:
-        for rid, e in ev.groupby("run_id", sort=False):
-            r = runs[runs["run_id"] == rid].iloc[0]
-            ax.plot(e[param], e["delta_13"], ".", ms=2, alpha=0.35, color=colors.get(r.get("direction"), "0.5"))
-    if len(levels):
-        for (rid, direction), lv in levels[~levels["settle"]].groupby(["run_id", "direction"], sort=False):
-            lv = lv.sort_values("level")
-            c = colors.get(direction, "0.3")
-            ax.plot(lv["value"], lv["delta_13"], "-", color=c, lw=1)
-            x, y = lv["value"].to_numpy(), lv["delta_13"].to_numpy()
-            for k in range(0, len(x) - 1, max(1, len(x) // 4)):
-                ax.annotate("", xy=(x[k + 1], y[k + 1]), xytext=(x[k], y[k]),
-                            arrowprops=dict(arrowstyle="->", color=c, lw=1.2))
-    for name, val in (("trot", 3.1), ("walk", 2.7), ("pace", 0.6)):
-        ax.axhline(val, color="0.75", lw=0.7, ls="--")
+    for ax, ylim in zip(axes, ((0, 2 * math.pi), (2.3, 3.6))):
+        if param in ev:
+            for rid, e in ev.groupby("run_id", sort=False):
+                r = runs[runs["run_id"] == rid].iloc[0]
+                ax.plot(e[param], e["delta_13"], ".", ms=2, alpha=0.3, color=colors.get(r.get("direction"), "0.5"))
+        if len(levels):
+            for (rid, direction), lv in levels[~levels["settle"]].groupby(["run_id", "direction"], sort=False):
+                lv = lv.sort_values("level")
+                c = colors.get(direction, "0.3")
+                ax.plot(lv["value"], lv["delta_13"], "-", color=c, lw=1)
+                x, y = lv["value"].to_numpy(), lv["delta_13"].to_numpy()
+                for k in range(0, len(x) - 1, max(1, len(x) // 4)):
+                    ax.annotate("", xy=(x[k + 1], y[k + 1]), xytext=(x[k], y[k]),
+                                arrowprops=dict(arrowstyle="->", color=c, lw=1.2))
+        for name, val in (("trot", 3.1), ("walk", 2.7), ("pace", 0.6)):
+            if ylim[0] <= val <= ylim[1]:
+                ax.axhline(val, color="0.75", lw=0.7, ls="--")
+                ax.text(ax.get_xlim()[0], val, f" paper {name}", va="bottom", fontsize=7, color="0.4")
+        ax.set(xlabel=param, ylabel="Δ13 at RH landing [rad]", ylim=ylim)
     for d, c in colors.items():
-        ax.plot([], [], "-", color=c, label=f"{param} {d}")
-    ax.set(xlabel=param, ylabel="Δ13 at RH landing [rad]", ylim=(0, 2 * math.pi))
-    ax.legend(fontsize=8)
+        axes[1].plot([], [], "-", color=c, label=f"{param} {d} (level means)")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
     return fig
 
 
@@ -286,8 +291,8 @@ def write_report(out_dir: str | Path, path: str | Path | None = None) -> Path:
                 lv = st["levels"]
                 t_jump = float(lv[(lv["run_id"] == r["run_id"]) & (lv["value"] == r["from_value"])]["t_end"].iloc[0])
                 ev = events[events["run_id"] == r["run_id"]]
-                figs.append((f"Footprint diagram across the {r['gait_before']} → {r['gait_after']} transition at "
-                             f"{sweep} ≈ {r['at']:.3g} (cf. Fig. 5b)",
+                figs.append((f"Footprint diagram across the transition at {sweep} ≈ {r['at']:.3g} "
+                             f"(Δ13 {r['delta_before']:.2f} → {r['delta_after']:.2f}; cf. Fig. 5b)",
                              _png(fig_footprint(ev, t_end=t_jump + 2.0, window_s=4.0))))
         if "fixed_points" in st:
             param = params[0]
