@@ -84,6 +84,15 @@ def _manifest(out_dir: Path) -> dict:
     return json.loads(p.read_text()) if p.is_file() else {}
 
 
+def _analysis_option(man: dict, key: str, default: float) -> float:
+    """An [analysis] value of the study file recorded in the manifest (the resolution of the map)."""
+    import tomllib
+    try:
+        return float(tomllib.loads(man.get("study_text", "")).get("analysis", {}).get(key, default))
+    except (tomllib.TOMLDecodeError, TypeError, ValueError):
+        return default
+
+
 def _levels_by_run(man: dict) -> dict[str, list[dict]]:
     return {r["run_id"]: r["config"].get("levels", []) for r in man.get("runs", []) if r["config"].get("levels")}
 
@@ -117,7 +126,7 @@ def study_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
         param = params[0]
         pairs = hysteresis.return_map_pairs(events, runs, param)
         out["return_map_pairs"] = pairs
-        out["fixed_points"] = hysteresis.fixed_point_table(pairs)
+        out["fixed_points"] = hysteresis.fixed_point_table(pairs, _analysis_option(man, "bandwidth_rad", 0.15))
     out["paper_vs_ours"] = paper_vs_ours(runs, out)
     return out
 
