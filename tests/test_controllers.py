@@ -11,6 +11,8 @@ import zipfile
 import fmpy
 import numpy as np
 import pytest
+
+from fmu_edit import rewrite_md
 from fmpy.validation import validate_fmu
 
 from cosim.cli import main as cosim_main
@@ -27,17 +29,6 @@ def fmus(tmp_path_factory):
     """All built-ins, freshly built into one tmp folder."""
     d = tmp_path_factory.mktemp("builtins")
     return {name: build_builtin(name, d) for name in BUILTINS}
-
-
-def rewrite_md(src, dst, fn):
-    """Copy an FMU with its modelDescription.xml passed through fn (str -> str)."""
-    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
-        for item in zi.infolist():
-            data = zi.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = fn(data.decode()).encode()
-            zo.writestr(item, data)
-    return dst
 
 
 def edit_var(name, fn):

@@ -6,6 +6,8 @@ import zipfile
 import numpy as np
 import pytest
 
+from fmu_edit import rewrite_md
+
 from cosim.fmu_unit import FmuLoadError, FmuUnit
 from cosim.system import System, quadruped_connections
 from cosim.mock import MockUnit
@@ -28,15 +30,6 @@ def test_not_an_fmu(tmp_path):
         f.writestr("readme.txt", "x")
     with pytest.raises(FmuLoadError, match="no modelDescription.xml"):
         FmuUnit(z)
-
-
-def rewrite_md(src, dst, fn):
-    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
-        for item in zi.infolist():
-            data = zi.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = fn(data.decode()).encode()
-            zo.writestr(item, data)
 
 
 def test_model_exchange_only_fmu_is_refused(cpg_fmu, tmp_path):
