@@ -110,9 +110,13 @@ timeseries = []
     # resets still make Δ13 alternate by up to ±0.3 rad around the clamp at each RH landing
     lv = hysteresis.level_table(store.read("events"), store.read("runs"), levels, 1e-4, n_last=6, tol=0.35)
     assert lv[~lv["settle"]]["settled"].all(), lv
-    tr = hysteresis.detect_transitions(lv, jump=0.2).sort_values("at", ascending=False)
-    assert tr["at"].round(6).tolist() == [2.95, 2.65]
-    assert (tr["delta_after"] < tr["delta_before"]).all()
+    # every level change here is a jump, so the run-relative threshold has no drift to compare
+    # with: use the fixed floor alone (factor = 0)
+    tr = hysteresis.detect_transitions(lv, min_jump=0.2, factor=0.0).sort_values("at", ascending=False)
+    # two consecutive falling jumps are one transition, from its onset between 3.1 and 2.8 down to 2.5
+    assert tr["at"].round(6).tolist() == [2.95]
+    r = tr.iloc[0]
+    assert (r["from_value"], round(r["to_value"], 6)) == (3.1, 2.5) and r["sense"] == "falls" and r["jump"] < -0.4
 
 
 def test_branches_either_side_of_a_transition():
