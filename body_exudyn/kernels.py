@@ -183,17 +183,21 @@ def contact_forces(pos, vel, S, update_anchor, lam):
 
 
 @numba.njit(cache=True)
+def work_views(W):
+    """The layout of the float64 work array W (length W_LEN): link rotations Rs (15x3x3),
+    origins (15x3) and joint axes (15x3); tip positions, velocities and forces (4x3 each);
+    tip Jacobians J (4x3x15). One definition, so every kernel reads the same layout."""
+    return (W[0:135].reshape((NQ, 3, 3)), W[135:180].reshape((NQ, 3)), W[180:225].reshape((NQ, 3)),
+            W[225:237].reshape((NTIP, 3)), W[237:249].reshape((NTIP, 3)), W[249:261].reshape((NTIP, 3)),
+            W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ)))
+
+
+@numba.njit(cache=True)
 def joint_forces(q, qt, I, G, S, W, out):
     """Generalized force on all 15 coordinates at one RK stage (Eqs. 4, A6, A8, A9).
 
     W is a float64 work array (see model.py: work layout)."""
-    Rs = W[0:135].reshape((NQ, 3, 3))
-    os_ = W[135:180].reshape((NQ, 3))
-    axes = W[180:225].reshape((NQ, 3))
-    pos = W[225:237].reshape((NTIP, 3))
-    vel = W[237:249].reshape((NTIP, 3))
-    lam = W[249:261].reshape((NTIP, 3))
-    J = W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ))
+    Rs, os_, axes, pos, vel, lam, J = work_views(W)
     # Eq. (4) / Eq. (A6): PD about the targets (root gains are 0, waist target 0)
     for k in range(NQ):
         out[k] = -S[S_KP + k] * (q[k] - S[S_QREF + k]) - S[S_KD + k] * qt[k]
@@ -216,13 +220,7 @@ def end_of_step(q, qt, I, G, S, W, Y, C):
     """After a completed step: clear anchors of tips above ground and fill the flat
     output array Y (see model.py Y_* layout).  Returns 0 if fine, 1 NaN, 2 fall (lowest hip / front COM / waist below
     fall_height, contact on), 3 diverged (finite blow-up)."""
-    Rs = W[0:135].reshape((NQ, 3, 3))
-    os_ = W[135:180].reshape((NQ, 3))
-    axes = W[180:225].reshape((NQ, 3))
-    pos = W[225:237].reshape((NTIP, 3))
-    vel = W[237:249].reshape((NTIP, 3))
-    lam = W[249:261].reshape((NTIP, 3))
-    J = W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ))
+    Rs, os_, axes, pos, vel, lam, J = work_views(W)
     status = 0
     for k in range(NQ):
         if not (np.isfinite(q[k]) and np.isfinite(qt[k])):
@@ -277,9 +275,7 @@ def energy(q, qt, I, G, COM, MASS, INERTIA, gvec, S, W):
 
     COM (15x3) link COM in link frame, MASS (15), INERTIA (15x3x3) about COM in
     link frame.  PD springs: 0.5 kappa (q - q_ref)^2 (conservative when sigma = 0)."""
-    Rs = W[0:135].reshape((NQ, 3, 3))
-    os_ = W[135:180].reshape((NQ, 3))
-    axes = W[180:225].reshape((NQ, 3))
+    Rs, os_, axes = work_views(W)[:3]
     frames(q, I, G, Rs, os_, axes)
     # link angular velocity and COM velocity by chain accumulation
     om = np.zeros((NQ, 3))

@@ -130,7 +130,7 @@ class TreeData:
         # front half: rotate the front half about the same axis line with the rear half fixed:
         # coordinates: roll rate 1 about x through the waist point => root velocity + roll, waist -1
         Wk = np.zeros(K.W_LEN)
-        Rs = Wk[0:135].reshape((NQ, 3, 3)); os_ = Wk[135:180].reshape((NQ, 3)); ax = Wk[180:225].reshape((NQ, 3))
+        Rs, os_, ax = K.work_views(Wk)[:3]
         K.frames(q, self.I, self.G, Rs, os_, ax)
         w_pt = os_[IDX_WAIST]
         c = os_[5]

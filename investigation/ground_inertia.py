@@ -16,7 +16,7 @@ for name, p in {"default": {}, "waist_z+0.03": {"waist_z": 0.03}, "body_height0.
     td = u.td
     q = u._q_standing()
     W = np.zeros(K.W_LEN)
-    Rs = W[0:135].reshape((NQ, 3, 3)); os_ = W[135:180].reshape((NQ, 3)); ax = W[180:225].reshape((NQ, 3))
+    Rs, os_, ax = K.work_views(W)[:3]
     K.frames(q, td.I, td.G, Rs, os_, ax)
     halves = {"front": [5, 7, 8, 9, 10], "rear": [6, 11, 12, 13, 14]}
     res = {}

@@ -37,8 +37,8 @@ def test_tip_kinematics_match_exudyn_sensors():
             td = u.td
             W = np.zeros(K.W_LEN)
             pos = np.zeros((4, 3)); v = np.zeros((4, 3)); J = np.zeros((4, 3, 15))
-            K.tip_kinematics(q, qt, td.I, td.G, W[0:135].reshape(15, 3, 3), W[135:180].reshape(15, 3),
-                             W[180:225].reshape(15, 3), pos, v, J)
+            Rs, os_, axes = K.work_views(W)[:3]
+            K.tip_kinematics(q, qt, td.I, td.G, Rs, os_, axes, pos, v, J)
             np.testing.assert_allclose(v[i - 1], vel, rtol=0, atol=1e-12)
             checked += 1
     assert checked == 20
