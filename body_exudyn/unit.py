@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -163,6 +164,15 @@ class BodyUnit(Unit):
     @property
     def variables(self) -> Mapping[str, Variable]:
         return self._vars
+
+    def identity(self) -> dict:
+        """Parameters (defaults included) plus the model's version: this package's source and the
+        versions of Exudyn and numba, which compute its numbers."""
+        from cosim.identity import package_version, source_hash
+        here = str(Path(__file__).resolve().parent)
+        return {**super().identity(), "version": package_version("quadruped-cosim"),
+                "source": source_hash((here,)), "exudyn": package_version("exudyn"),
+                "numba": package_version("numba")}
 
     # ---- parameters ----------------------------------------------------
     def _set_parameters_impl(self, values: dict[str, float]) -> None:

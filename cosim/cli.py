@@ -1,4 +1,10 @@
-"""The `cosim` command line. Bad input exits non-zero with one clear message, never a traceback."""
+"""The `cosim` command line. Bad input exits non-zero with one clear message, never a traceback.
+
+Exit codes (README): 0 success (every run ok); 1 internal error (a bug: please report it);
+2 bad input or refused (a study, FMU, option or output folder, named in the message);
+3 the study completed but some runs failed (their reasons are in runs.parquet and `cosim status`);
+4 an FMU does not conform to the contract (`cosim inspect --contract`); 130 interrupted.
+"""
 from __future__ import annotations
 
 import argparse
@@ -6,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-EXIT_USAGE = 2
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_RUNS_FAILED, EXIT_NONCONFORMING, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 
 
 class CliError(Exception):
@@ -20,29 +26,35 @@ def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
 
 
 def cmd_run(a) -> int:
-    from .execution import run_study
+    from .execution import _check_options, run_study_outcome
     from .study import load_study
-    study = load_study(a.study, quick=a.quick)
-    _validate(study)
+    _check_options(a.workers, a.scheduler, a.timeout)
+    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    _print_warnings(study)
     out = _out_dir(Path(a.study), a.out, a.quick)
-    if a.workers is not None and a.workers < 1:
-        raise CliError(f"--workers must be >= 1, got {a.workers}")
-    store = run_study(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
-                      scheduler=a.scheduler, timeout_s=a.timeout)
-    runs = store.read("runs")
-    n_fail = int((runs["status"] != "ok").sum()) if len(runs) else 0
-    print(f"{len(runs)} run(s) in {out}: {len(runs) - n_fail} ok, {n_fail} failed")
+    _validate(study)
+    res = run_study_outcome(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
+                            scheduler=a.scheduler, timeout_s=a.timeout, force=a.force,
+                            retry_failed=a.retry_failed)
+    print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed"
+          + (f", {res.total - res.ok - res.failed} not complete" if res.ok + res.failed < res.total else ""))
+    for rid, why in list(res.reasons.items())[:5]:
+        print(f"  failed {rid}: {why[:160]}")
     if a.report:
         from .report import write_report
         print(f"report: {write_report(out)}")
-    return 0
+    return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
+
+
+def _print_warnings(study) -> None:
+    for w in study.warnings:
+        print(f"cosim: warning: {w}", file=sys.stderr)
 
 
 def _validate(study) -> list[str]:
     """Everything short of running: FMU present and loadable, connections, parameters, initialisation."""
     from .contract import check_fmu
-    from .runner import build_system, ensure_fmu
-    from .master import Master
+    from .runner import ensure_fmu
     from .system import ValidationError
     fmu = ensure_fmu(study)
     h = study.runs()[0].config["step_size_s"]
@@ -50,21 +62,30 @@ def _validate(study) -> list[str]:
     if not report.ok:
         raise ValidationError([f"controller FMU {fmu} (controller.fmu): {r.item}: expected {r.expected}, "
                                f"found {r.found}" for r in report.problems], str(study.path))
-    lines = []
-    for spec in study.runs():
-        system = build_system(spec.config, fmu, source=str(study.path))
-        m = Master(system, spec.config["step_size_s"], spec.config["scheme"])
-        try:
-            m.initialize()
-        finally:
-            m.terminate()
-        lines.append(spec.run_id)
-    return lines
+    runs = study.runs()
+    problems = check_setups_isolated(runs, fmu, str(study.path))
+    if problems:
+        raise ValidationError(problems, str(study.path))
+    return [r.run_id for r in runs]
+
+
+def check_setups_isolated(runs, fmu, source: str) -> list[str]:
+    """Build and initialise every distinct run set-up in a child process (an FMU that crashes on
+    instantiation cannot take the orchestrator with it)."""
+    from .child import ChildCrashed, ChildError, shared_child
+    try:
+        return shared_child().call("cosim.runner:check_setups", (runs, str(fmu), source))
+    except ChildCrashed as e:
+        return [f"controller FMU {fmu}: the process crashed while instantiating and initialising the units "
+                f"({e.reason})"]
+    except ChildError as e:
+        return [f"setting up the units failed: {str(e).splitlines()[0]}"]
 
 
 def cmd_validate(a) -> int:
     from .study import load_study
-    study = load_study(a.study, quick=a.quick)
+    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    _print_warnings(study)
     ids = _validate(study)
     print(f"{a.study}: valid ({study.kind}, {len(ids)} run(s), controller {study.fmu_path()})")
     return 0
@@ -76,7 +97,7 @@ def cmd_inspect(a) -> int:
         from .contract import check_fmu
         rep = check_fmu(a.fmu, a.contract)
         print(rep.table())
-        return 0 if rep.ok else 1
+        return EXIT_OK if rep.ok else EXIT_NONCONFORMING
     md = read_fmu_description(a.fmu)
     vs = variables_from_description(md)
     print(f"{a.fmu}: FMI {md.fmiVersion}, model '{md.modelName}', GUID {md.guid}")
@@ -105,31 +126,42 @@ def cmd_fmu_build(a) -> int:
 
 
 def cmd_status(a) -> int:
-    import json
-    from .results import ResultStore
+    from .execution import study_status
     d = Path(a.dir)
-    man = d / "manifest.json"
-    if not man.is_file():
-        raise CliError(f"{d}: no manifest.json (not a cosim output folder)")
-    runs = json.loads(man.read_text())["runs"]
-    store = ResultStore(d)
-    rows = store.read("runs")
-    status = dict(zip(rows["run_id"], rows["status"])) if len(rows) else {}
-    reason = dict(zip(rows["run_id"], rows["reason"])) if len(rows) else {}
-    n_ok = sum(1 for r in runs if status.get(r["run_id"]) == "ok")
-    n_fail = sum(1 for r in runs if r["run_id"] in status and status[r["run_id"]] != "ok")
-    print(f"{d}: {len(runs)} runs: {n_ok} done, {n_fail} failed, {len(runs) - n_ok - n_fail} pending")
+    st = study_status(d)
+    runs = st["manifest"]["runs"]
+    status = st["status"]
+    count = {k: sum(1 for s, _ in status.values() if s == k) for k in ("ok", "failed", "pending", "incomplete")}
+    print(f"{d}: study '{st['manifest']['study']}', {len(runs)} runs: {count['ok']} done, {count['failed']} "
+          f"failed, {count['pending'] + count['incomplete']} pending"
+          + (f" ({count['incomplete']} incomplete)" if count["incomplete"] else ""))
+    if st["holder"]:
+        print(f"  in use: {st['holder']}")
+    if st["stale"]:
+        print("  STALE: the current code and FMU would give other runs than these results:")
+        for line in st["stale"]:
+            print(f"    - {line}")
+        print("  rerunning refuses to mix them: use --out NEW, or --force to set these results aside")
     for r in runs:
-        s = status.get(r["run_id"], "pending")
-        extra = f"  {reason[r['run_id']]}" if s == "failed" else ""
-        print(f"  {r['index']:4d} {r['run_id']} {s}{extra}")
-    return 0
+        s, why = status[r["run_id"]]
+        if r["run_id"] in st["running"]:
+            info = st["running"][r["run_id"]]
+            s, why = "running", f"pid {info.get('pid')} on {info.get('host')}"
+        label = {"ok": "done"}.get(s, s)
+        print(f"  {r['index']:4d} {r['run_id']} {label}" + (f"  {why}" if why else ""))
+    return EXIT_OK
 
 
 def cmd_report(a) -> int:
-    from .report import write_report
-    print(write_report(a.dir, a.output))
-    return 0
+    from .report import incomplete_runs, write_report
+    from .results import read_manifest
+    read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
+    path = write_report(a.dir, a.output)
+    for rid, why in incomplete_runs(a.dir).items():
+        print(f"cosim: warning: run {rid} is incomplete ({why}) and left out of the report; rerun the study "
+              f"to recompute it", file=sys.stderr)
+    print(path)
+    return EXIT_OK
 
 
 def parser() -> argparse.ArgumentParser:
@@ -148,7 +180,14 @@ def parser() -> argparse.ArgumentParser:
                    "(default: one per core)")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
     g.add_argument("--serial", action="store_true", help="run in this process, one run after another")
-    r.add_argument("--timeout", type=float, metavar="SECONDS", help="fail a run after this much wall time")
+    r.add_argument("--timeout", type=float, metavar="SECONDS", help="fail a run after this much wall time "
+                   "(a rerun retries it)")
+    r.add_argument("--force", action="store_true", help="accept an output folder computed under another identity "
+                   "(or study): its old runs are moved to DIR/superseded/")
+    r.add_argument("--retry-failed", action="store_true", help="rerun every failed run (transient failures such "
+                   "as timeouts and crashes are always retried)")
+    r.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum "
+                   "duration")
     r.set_defaults(fn=cmd_run)
     st = sub.add_parser("status", help="done, failed and pending runs of an output folder",
                         description="Compare an output folder with its manifest: which runs are done, failed "
@@ -160,6 +199,7 @@ def parser() -> argparse.ArgumentParser:
                                    "and parameter, and initialise the units once.")
     v.add_argument("study")
     v.add_argument("--quick", action="store_true", help="check the [quick] variant")
+    v.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
     v.set_defaults(fn=cmd_validate)
     i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface, or "
                        "with --contract check it against a contract (exit 0 only when it conforms, 1 if not).")
@@ -187,14 +227,17 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .execution import ExecutionError
     from .fmu_unit import FmuLoadError
+    from .results import ResultsError
     from .study import StudyError
     from .system import ValidationError
     from .unit import UnitError
     args = parser().parse_args(argv)
     try:
         return args.fn(args)
-    except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError) as e:
+    except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError, ResultsError,
+            ExecutionError) as e:
         print(f"cosim: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. `cosim inspect X | head`
@@ -202,13 +245,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except KeyboardInterrupt:
         print("cosim: interrupted; completed runs are saved, rerun the same command to resume", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as e:  # a bug, not bad input: still one line, unless asked for the traceback
         if os.environ.get("COSIM_DEBUG"):
             raise
         print(f"cosim: internal error: {type(e).__name__}: {e} (set COSIM_DEBUG=1 for the traceback)",
               file=sys.stderr)
-        return 1
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -1,37 +1,80 @@
-"""Run a whole study: every run is an independent task, in-process or on a Dask cluster.
+"""Run a whole study: every run is an independent task, in a child process or on a Dask cluster.
 
-Nothing is lost: the client writes each run's Parquet part atomically as soon as the run
-returns, and a rerun of the same study skips the runs whose parts are complete (runs are
-identified by the hash of their resolved configuration). Results do not depend on where or
-in which order runs execute: each run is deterministic, and merged views are written in the
-study's run order.
+Guarantees (docs/reliability.md):
+
+* **identity** — each run is identified by the hash of everything that determines its result
+  (cosim.identity); a folder whose runs were computed under another identity is refused with what
+  changed, unless ``force`` sets the old runs aside;
+* **one study per folder**, **one writer per folder** (a lock file holding the pid);
+* **atomic, checked parts** — a run is complete only when all its parts agree with its run.parquet;
+  anything else is rerun;
+* **isolation** — runs execute in a child process (cosim.child) that can die alone: a segfaulting
+  FMU fails its run with ``crash: signal 11 (SIGSEGV)`` and the study goes on;
+* **retry** — failures for a transient reason (timeout, crash, worker death, task error) are
+  retried by a rerun; ``retry_failed`` retries every failed run.
+
+Results do not depend on where or in which order runs execute: each run is deterministic, and
+merged views are written in the study's run order.
 """
 from __future__ import annotations
 
+import json
+import math
 import os
+import re
+import shutil
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import identity as ident
+from .child import ChildCrashed, ChildError, ChildTimeout, shared_child
 from .fmu_unit import read_fmu_description, sha256_file
-from .master import Observer, RunStatus, StopRun
-from .results import ResultStore, git_commit, package_versions
-from .runner import RunOutput, ensure_fmu, execute
+from .master import RunStatus
+from .results import (FolderLock, ResultsError, ResultStore, check_out_dir, git_commit, is_transient,
+                      package_versions, read_manifest, write_json)
+from .runner import assign_identities, ensure_fmu
 from .study import RunSpec, Study
 
 PROGRESS_TOPIC = "cosim-progress"
 BLAS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
             "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1"}
+#: Extra wall time a child gets beyond --timeout before it is killed (the run's own observer fails it
+#: gracefully at --timeout, with its results so far; the kill is for code that never returns).
+KILL_GRACE_S = 30.0
+SCHEDULER_TIMEOUT_S = 10.0
+_ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://[^\s/]+$")
 
 
-def manifest(study: Study, fmu_path: Path, runs) -> dict:
+class ExecutionError(Exception):
+    """A study cannot start here (a bad option, an unreachable scheduler, a folder of another identity)."""
+
+
+@dataclass
+class StudyOutcome:
+    store: ResultStore
+    total: int
+    ok: int
+    failed: int
+    reasons: dict[str, str] = field(default_factory=dict)
+
+
+def plan(study: Study) -> tuple[Path, list[RunSpec]]:
+    """The study's FMU and its runs, each with its full identity and run id."""
+    fmu = ensure_fmu(study)
+    return fmu, assign_identities(study.runs(), fmu)
+
+
+def manifest(study: Study, fmu_path: Path, runs: list[RunSpec]) -> dict:
     md = read_fmu_description(fmu_path)
     return {
+        "study": study.name,
         "study_file": str(study.path),
         "study_text": study.text,
         "quick": study.quick,
-        "runs": [{"run_id": r.run_id, "index": r.index, "config": r.config} for r in runs],
+        "runs": [{"run_id": r.run_id, "index": r.index, "config": r.config, "identity": r.identity} for r in runs],
         "fmu": {"path": str(fmu_path), "guid": md.guid, "sha256": sha256_file(fmu_path),
                 "model_name": md.modelName},
         "versions": package_versions(),
@@ -39,82 +82,72 @@ def manifest(study: Study, fmu_path: Path, runs) -> dict:
     }
 
 
-class WallClockLimit(Observer):
-    """Fails a run that takes longer than ``limit_s`` of wall time."""
-
-    period = 1000
-
-    def __init__(self, limit_s: float):
-        self.limit_s = limit_s
-
-    def on_start(self, master) -> None:
-        self._t0 = time.perf_counter()
-
-    def on_period(self, master) -> None:
-        if time.perf_counter() - self._t0 > self.limit_s:
-            raise StopRun(f"timeout: more than {self.limit_s:g} s of wall time at t = {master.time:.2f} s",
-                          RunStatus.FAILED)
+def identity_changes(old_manifest: dict, runs: list[RunSpec]) -> list[str]:
+    """Why the folder's runs are not this plan's runs, in words (what changed)."""
+    old = [r.get("identity") or {"config": r.get("config")} for r in old_manifest.get("runs", [])]
+    return ident.describe_changes(old, [r.identity for r in runs])
 
 
-class _PublishProgress(Observer):
-    """Sends a run's simulated-time progress from a worker to the client (a Dask queue)."""
+def check_folder(out_dir: Path, study: Study, runs: list[RunSpec], force: bool = False) -> list[str]:
+    """Refuse to mix: the folder must hold nothing, or this study's runs under the same identity.
 
-    period = 10000  # every simulated second
+    With ``force`` a folder of another identity (or study) is accepted: the parts that are not in this
+    plan and the old manifest are moved to ``superseded/<time>/``; parts still in the plan are kept
+    (their id is their identity). Returns a line per change when something was set aside."""
+    check_out_dir(out_dir)
+    man_path = out_dir / "manifest.json"
+    parts = out_dir / "parts"
+    if not man_path.exists():
+        if parts.is_dir() and any(parts.iterdir()) and not force:
+            raise ExecutionError(f"{out_dir}: has parts/ but no manifest.json (not a folder of this study); "
+                                 f"use another --out, or --force to set them aside")
+        return []
+    old = read_manifest(out_dir)
+    new_ids = [r.run_id for r in runs]
+    old_ids = [r.get("run_id") for r in old["runs"]]
+    if old["study"] != study.name:
+        why = [f"this folder holds the results of study '{old['study']}' ({old.get('study_file', '?')}), "
+               f"not of '{study.name}' ({study.path}): a folder belongs to one study"]
+    elif old_ids != new_ids:
+        why = identity_changes(old, runs) or ["the runs of the study changed"]
+    else:
+        return []
+    if not force:
+        raise ExecutionError(f"{out_dir}: refusing to mix results of different identities:\n  - "
+                             + "\n  - ".join(why)
+                             + f"\nUse --out NEW for a fresh folder, or --force to set the {len(old_ids)} old "
+                               f"run(s) aside (moved to {out_dir}/superseded/) and compute this study.")
+    dest = out_dir / "superseded" / time.strftime("%Y%m%d-%H%M%S")
+    dest.mkdir(parents=True, exist_ok=True)
+    keep = set(new_ids)
+    if parts.is_dir():
+        for d in parts.iterdir():
+            if d.name not in keep:
+                (dest / "parts").mkdir(exist_ok=True)
+                shutil.move(str(d), str(dest / "parts" / d.name))
+    shutil.move(str(man_path), str(dest / "manifest.json"))
+    return why
 
-    def __init__(self, run_id: str, steps: int):
-        from distributed import Queue
-        self.run_id, self.steps, self.queue = run_id, steps, Queue(PROGRESS_TOPIC)
 
-    def on_period(self, master) -> None:
-        try:
-            self.queue.put((self.run_id, master.n, self.steps), timeout=1)
-        except Exception:  # progress is best effort; never fail a run for it
-            pass
-
-
-def _fmu_on_worker(fmu_bytes: bytes, sha: str) -> Path:
-    """Write the FMU once per machine (content-addressed); FmuUnit then extracts it once per process."""
-    d = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
-    d.mkdir(parents=True, exist_ok=True)
-    p = d / f"{sha}.fmu"
-    if not p.is_file() or p.stat().st_size != len(fmu_bytes):
-        tmp = d / f".{sha}.{os.getpid()}.tmp"
-        tmp.write_bytes(fmu_bytes)
-        os.replace(tmp, p)
-    return p
+def _check_options(workers, scheduler, timeout_s) -> None:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ExecutionError(f"--workers must be an integer >= 1, got {workers!r}")
+    if timeout_s is not None and not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s)
+                                      and timeout_s > 0):
+        raise ExecutionError(f"--timeout must be a number of seconds > 0, got {timeout_s!r}")
+    if scheduler is not None and not _ADDRESS.match(str(scheduler)):
+        raise ExecutionError(f"--scheduler {scheduler!r}: not a Dask scheduler address; expected e.g. "
+                             f"tcp://HOST:8786")
 
 
-def _pin_threads() -> None:
-    os.environ.update(BLAS_ENV)
+def connect(scheduler: str, timeout_s: float = SCHEDULER_TIMEOUT_S):
+    """A Dask client for ``scheduler``; an unreachable one is an ExecutionError after ``timeout_s``."""
+    from distributed import Client
     try:
-        from threadpoolctl import threadpool_limits
-        threadpool_limits(1)
-    except Exception:  # threadpoolctl is optional; the environment is set before workers start
-        pass
-
-
-def run_task(spec: RunSpec, fmu_bytes: bytes, sha: str, source: str, timeout_s: float | None,
-             publish: bool) -> RunOutput:
-    """One run on a Dask worker."""
-    _pin_threads()
-    fmu = _fmu_on_worker(fmu_bytes, sha)
-    extra = [WallClockLimit(timeout_s)] if timeout_s else []
-    if publish:
-        try:
-            extra.append(_PublishProgress(spec.run_id, spec.config["steps"]))
-        except Exception:
-            pass
-    return execute(spec, fmu, source=source, extra_observers=extra)
-
-
-def _failed(spec: RunSpec, reason: str) -> RunOutput:
-    import pandas as pd
-    from .runner import _param_columns
-    row = {"run_id": spec.run_id, "index": spec.index, "study": spec.study, "status": RunStatus.FAILED.value,
-           "reason": reason, "steps": 0, "sim_time_s": 0.0, "wall_time_s": float("nan"),
-           "distance_m": float("nan"), "mean_speed_m_s": float("nan")}
-    row.update(_param_columns(spec.config))
-    return RunOutput(row, pd.DataFrame(), None)
+        return Client(scheduler, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError) as e:
+        raise ExecutionError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within {timeout_s:g} s "
+                             f"({type(e).__name__}: {e})") from None
 
 
 class _Bar:
@@ -152,94 +185,271 @@ class _Bar:
                 self.stream.write("\n")
 
 
+class _Running:
+    """Markers of runs in progress (``.running/<run_id>.json``: pid and host), for ``cosim status``
+    and for killing the process that holds a run."""
+
+    def __init__(self, out_dir: Path):
+        self.dir = out_dir / ".running"
+
+    def start(self, run_id: str, pid: int, host: str, worker: str = "", worker_pid: int | None = None) -> None:
+        write_json({"run_id": run_id, "pid": pid, "host": host, "worker": worker, "worker_pid": worker_pid,
+                    "since": time.time()}, self.dir / f"{run_id}.json")
+
+    def end(self, run_id: str) -> None:
+        (self.dir / f"{run_id}.json").unlink(missing_ok=True)
+
+    def clear(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def pending_runs(store: ResultStore, runs: list[RunSpec], retry_failed: bool = False) -> tuple[list, dict]:
+    """The runs to compute now, and why each earlier attempt is not kept ({run_id: reason})."""
+    todo, why = [], {}
+    for r in runs:
+        row, problem = store.check(r.run_id)
+        if row is None:
+            todo.append(r)
+            if problem != "not run":
+                why[r.run_id] = problem
+        elif row["status"] != RunStatus.OK.value and (retry_failed or is_transient(row["reason"])):
+            todo.append(r)
+            why[r.run_id] = f"retrying the failed run ({row['reason'][:60]})"
+    return todo, why
+
+
 def run_study(study: Study, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,
-              workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None
-              ) -> ResultStore:
-    """Run every pending run of ``study``; completed runs found in ``out_dir`` are kept.
+              workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None,
+              force: bool = False, retry_failed: bool = False) -> ResultStore:
+    """Run every pending run of ``study`` into ``out_dir`` (see the module docstring).
 
-    ``serial``: in this process. Otherwise on Dask: an embedded LocalCluster with ``workers``
-    single-threaded worker processes (default: one per core), or the cluster at ``scheduler``.
-    """
+    ``serial``: one child process, one run after another. Otherwise on Dask: an embedded LocalCluster
+    with ``workers`` single-threaded worker processes (default: one per core), or the cluster at
+    ``scheduler``; each worker runs its runs in a child process of its own."""
+    return run_study_outcome(study, out_dir, progress, stream, serial, workers, scheduler, timeout_s, force,
+                             retry_failed).store
+
+
+def run_study_outcome(study: Study, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,
+                      workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None,
+                      force: bool = False, retry_failed: bool = False) -> StudyOutcome:
     stream = stream or sys.stderr
-    fmu = ensure_fmu(study)
-    runs = study.runs()
-    store = ResultStore(out_dir)
-    store.write_manifest(manifest(study, fmu, runs))
-    done = store.done_ids()
-    todo = [r for r in runs if r.run_id not in done]
-    if done:
-        stream.write(f"{len(runs) - len(todo)} of {len(runs)} runs already complete in {out_dir}; resuming\n")
-    if not serial and scheduler is None and len(todo) <= 1:
-        serial = True  # a cluster for one run only costs its start-up; results are the same
-    bar = _Bar(len(todo), stream, progress and len(todo) > 1)
+    out_dir = Path(out_dir)
+    _check_options(workers, scheduler, timeout_s)
+    fmu, runs = plan(study)
+    check_out_dir(out_dir)
+    with FolderLock(out_dir):
+        set_aside = check_folder(out_dir, study, runs, force)
+        if set_aside:
+            stream.write(f"--force: set aside the old results of {out_dir} ({'; '.join(set_aside)[:200]})\n")
+        client = connect(scheduler) if scheduler else None
+        store = ResultStore(out_dir)
+        try:
+            store.write_manifest(manifest(study, fmu, runs))
+            todo, why = pending_runs(store, runs, retry_failed)
+            n_done = len(runs) - len(todo)
+            if n_done:
+                stream.write(f"{n_done} of {len(runs)} runs already complete in {out_dir}; resuming\n")
+            for rid, w in list(why.items())[:10]:
+                stream.write(f"  rerunning {rid}: {w}\n")
+            if not serial and scheduler is None and len(todo) <= 1:
+                serial = True  # a cluster for one run only costs its start-up; results are the same
+            bar = _Bar(len(todo), stream, progress)
+            running = _Running(out_dir)
+            running.clear()
 
-    def finished(spec: RunSpec, out: RunOutput) -> None:
-        store.write_run(spec.run_id, out.run_row, out.events, out.timeseries)
-        if out.run_row["status"] == RunStatus.OK.value:
-            bar.done += 1
-        else:
-            bar.failed += 1
-        bar.running.pop(spec.run_id, None)
-        bar.update(force=True)
+            def finished(spec: RunSpec, result: dict) -> None:
+                store.write_encoded(spec.run_id, result["files"])
+                running.end(spec.run_id)
+                if result["status"] == RunStatus.OK.value:
+                    bar.done += 1
+                else:
+                    bar.failed += 1
+                bar.running.pop(spec.run_id, None)
+                bar.update(force=True)
 
+            def message(m, worker: str = "") -> None:
+                if m[0] == "start":
+                    running.start(m[1], m[2], m[3], worker, m[4] if len(m) > 4 else None)
+                    bar.running[m[1]] = 0.0
+                elif m[0] == "progress" and m[1] in bar.running:
+                    bar.running[m[1]] = m[2] / max(1, m[3])
+                    bar.update()
+
+            try:
+                if serial:
+                    _run_serial(todo, fmu, str(study.path), finished, message, timeout_s)
+                elif todo:
+                    _run_dask(todo, fmu, str(study.path), finished, message, bar, workers, client, timeout_s,
+                              progress)
+            finally:
+                bar.close()
+                running.clear()
+                store.merge([r.run_id for r in runs])
+        finally:
+            if client is not None:
+                client.close()
+    return _outcome(store, runs)
+
+
+def _outcome(store: ResultStore, runs: list[RunSpec]) -> StudyOutcome:
+    rows = store.complete_rows([r.run_id for r in runs])
+    ok = sum(1 for r in rows.values() if r["status"] == RunStatus.OK.value)
+    failed = {rid: r["reason"] for rid, r in rows.items() if r["status"] != RunStatus.OK.value}
+    return StudyOutcome(store, len(runs), ok, len(failed), failed)
+
+
+def _hard_limit(timeout_s: float | None) -> float | None:
+    return timeout_s * 1.1 + KILL_GRACE_S if timeout_s else None
+
+
+def _in_child(child, spec: RunSpec, fmu: str, source: str, timeout_s, on_message) -> dict:
+    """One run in ``child``; a crash, a kill or an error outside the run becomes a failed run."""
+    from .runner import failed_task_result
     try:
-        if serial:
-            for spec in todo:
-                extra = [WallClockLimit(timeout_s)] if timeout_s else []
-                finished(spec, execute(spec, fmu, source=str(study.path), progress=progress and len(todo) == 1,
-                                       extra_observers=extra))
-        elif todo:
-            _run_dask(todo, fmu, str(study.path), finished, bar, workers, scheduler, timeout_s, progress)
-    finally:
-        bar.close()
-        store.merge([r.run_id for r in runs])
-    return store
+        return child.call("cosim.runner:child_task", (spec, fmu, source, timeout_s), on_message=on_message,
+                          timeout_s=_hard_limit(timeout_s))
+    except ChildCrashed as e:
+        return failed_task_result(spec, e.reason)
+    except ChildTimeout as e:
+        return failed_task_result(spec, str(e))
+    except ChildError as e:
+        return failed_task_result(spec, f"task-error: {str(e).splitlines()[0]}")
 
 
-def _run_dask(todo, fmu: Path, source: str, finished, bar: _Bar, workers, scheduler, timeout_s, progress):
+def _run_serial(todo, fmu: Path, source: str, finished, message, timeout_s) -> None:
+    child = shared_child()
+    for spec in todo:
+        finished(spec, _in_child(child, spec, str(fmu), source, timeout_s,
+                                 lambda m: message(m, "local")))
+
+
+# ---------------------------------------------------------------- Dask
+
+def _fmu_on_worker(fmu_bytes: bytes, sha: str) -> Path:
+    """Write the FMU once per machine (content-addressed); FmuUnit then extracts it once per process."""
+    d = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
+    d.mkdir(parents=True, exist_ok=True)
+    p = d / f"{sha}.fmu"
+    if not p.is_file() or sha256_file(p) != sha:
+        tmp = d / f".{sha}.{os.getpid()}.tmp"
+        tmp.write_bytes(fmu_bytes)
+        os.replace(tmp, p)
+    return p
+
+
+def dask_task(spec: RunSpec, fmu_bytes: bytes, sha: str, source: str, timeout_s: float | None,
+              publish: bool) -> dict:
+    """One run on a Dask worker, in the worker's own child process. The FMU travels with every task
+    (it is small), so a restarted worker can run a retried task."""
+    fmu = _fmu_on_worker(fmu_bytes, sha)
+    queue = None
+    if publish:
+        try:
+            from distributed import Queue
+            queue = Queue(PROGRESS_TOPIC)
+        except Exception:  # progress is best effort
+            queue = None
+
+    def on_message(m) -> None:
+        if m[0] == "start":  # the worker's own pid too: the process whose death a retry covers
+            m = (*m, os.getpid())
+        if queue is not None:
+            try:
+                queue.put(m, timeout=1)
+            except Exception:
+                pass
+    return _in_child(shared_child(), spec, str(fmu), source, timeout_s, on_message)
+
+
+def _local_cluster(n: int):
     import dask
-    from distributed import Client, LocalCluster, Queue, wait
+    from distributed import LocalCluster
+    with dask.config.set({"distributed.worker.daemon": False, "distributed.admin.log-length": 0,
+                          "distributed.logging.distributed": "error",
+                          "distributed.scheduler.allowed-failures": 3}):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                            silence_logs=50, env=BLAS_ENV, preload=["cosim.dask_preload"])
+
+
+def _run_dask(todo, fmu: Path, source: str, finished, message, bar: _Bar, workers, client, timeout_s,
+              progress) -> None:
+    from distributed import Client, Queue, wait
     from distributed.client import FIRST_COMPLETED
+    from .runner import failed_task_result
 
     data = fmu.read_bytes()
     sha = sha256_file(fmu)
     cluster = None
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": BLAS_ENV,
-                          "distributed.worker.daemon": False, "distributed.admin.log-length": 0,
-                          "distributed.logging.distributed": "error"}):
-        if scheduler:
-            client = Client(scheduler, timeout="20s")
-        else:
-            n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                   silence_logs=40)
-            client = Client(cluster)
-        try:
-            sub = Queue(PROGRESS_TOPIC, client=client) if progress else None
-            fmu_future = client.scatter(data, broadcast=True, hash=False)
-            futures = {client.submit(run_task, spec, fmu_future, sha, source, timeout_s, progress,
-                                     key=f"cosim-run-{spec.run_id}", pure=False): spec for spec in todo}
-            pending = set(futures)
-            while pending:
+    own = client is None
+    if own:
+        cluster = _local_cluster(workers or os.cpu_count() or 1)
+        client = Client(cluster)
+    try:
+        sub = Queue(PROGRESS_TOPIC, client=client)
+        futures = {client.submit(dask_task, spec, data, sha, source, timeout_s, True, retries=1,
+                                 key=f"cosim-run-{spec.run_id}", pure=False): spec for spec in todo}
+        pending = set(futures)
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            except TimeoutError:  # distributed raises instead of returning an empty set
+                done = set()
+            for m in sub.get(batch=True):  # all waiting items, never blocks
+                message(m, "dask")
+            for fut in done:
+                spec = futures[fut]
                 try:
-                    done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                except TimeoutError:  # distributed raises instead of returning an empty set
-                    done = set()
-                for fut in done:
-                    spec = futures[fut]
-                    try:
-                        out = fut.result()
-                    except Exception as e:  # KilledWorker (worker death) or an error outside the run
-                        kind = "worker-death" if type(e).__name__ == "KilledWorker" else "task-error"
-                        out = _failed(spec, f"{kind}: {type(e).__name__}: {e}")
-                    finished(spec, out)
-                if sub is not None:
-                    running = {futures[f].run_id for f in pending}
-                    for rid, n, steps in sub.get(batch=True):  # all waiting items, never blocks
-                        if rid in running:
-                            bar.running[rid] = n / max(1, steps)
-                bar.update()
-        finally:
+                    out = fut.result()
+                except Exception as e:  # KilledWorker (worker death) or an error outside the run
+                    kind = "worker-death" if type(e).__name__ == "KilledWorker" else "task-error"
+                    out = failed_task_result(spec, f"{kind}: {type(e).__name__}: {e}")
+                finished(spec, out)
+            bar.update()
+    finally:
+        if own:
             client.close()
-            if cluster is not None:
-                cluster.close()
+            cluster.close()
+
+
+def study_status(out_dir: Path) -> dict:
+    """Done, failed, pending, incomplete and running runs of a folder, and whether its identity is
+    still the current code's (the manifest's study is planned anew and compared)."""
+    man = read_manifest(out_dir)
+    store = ResultStore(out_dir)
+    ids = [r["run_id"] for r in man["runs"]]
+    status = {}
+    for rid in ids:
+        row, why = store.check(rid)
+        if row is None:
+            status[rid] = ("incomplete", why) if why != "not run" else ("pending", "")
+        else:
+            status[rid] = (row["status"], row["reason"] if row["status"] != "ok" else "")
+    holder = FolderLock.holder(out_dir)
+    running = {}
+    rdir = Path(out_dir) / ".running"
+    if holder and rdir.is_dir():
+        for p in rdir.glob("*.json"):
+            try:
+                running[p.stem] = json.loads(p.read_text())
+            except (OSError, ValueError):
+                pass
+    return {"manifest": man, "status": status, "holder": holder, "running": running,
+            "stale": _staleness(man)}
+
+
+def _staleness(man: dict) -> list[str]:
+    """What differs between the folder's identities and the current code's for the same study file."""
+    from .study import StudyError, load_study
+    path = Path(man.get("study_file", ""))
+    if not path.is_file():
+        return [f"study file {path} is gone: cannot compare with the current model"]
+    try:
+        study = load_study(path, quick=bool(man.get("quick")))
+        _, runs = plan(study)
+    except (StudyError, OSError, ValueError) as e:
+        return [f"cannot plan the study anew ({e})"]
+    if [r["run_id"] for r in man["runs"]] == [r.run_id for r in runs]:
+        return []
+    return identity_changes(man, runs) or ["the runs of the study changed"]
+

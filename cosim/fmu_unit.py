@@ -14,6 +14,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Mapping
 
@@ -38,11 +39,17 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+class FmuProcessConflict(FmuLoadError):
+    """This FMU cannot share the process with an FMU loaded before (see ``check_python_module``)."""
+
+
 _EXTRACTED: dict[str, Path] = {}
 
 
-def extract_once(path: Path, digest: str) -> Path:
-    """Extract an FMU once per process and content hash (workers reuse it across runs)."""
+def extract_once(path: Path, digest: str, unit_name: str = "fmu") -> Path:
+    """Extract an FMU once per process and content hash (workers reuse it across runs).
+
+    A damaged archive raises FmuLoadError naming the file and leaves no partial folder behind."""
     if digest in _EXTRACTED and _EXTRACTED[digest].is_dir():
         return _EXTRACTED[digest]
     root = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
@@ -50,14 +57,47 @@ def extract_once(path: Path, digest: str) -> Path:
     target = root / digest[:24]
     if not (target / "modelDescription.xml").is_file():
         tmp = Path(tempfile.mkdtemp(dir=root, prefix=".x-"))
-        with zipfile.ZipFile(path) as z:
-            z.extractall(tmp)
+        try:
+            with zipfile.ZipFile(path) as z:
+                z.extractall(tmp)
+        except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as e:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise FmuLoadError(unit_name, "load", f"{path}: damaged FMU archive ({type(e).__name__}: {e})") from None
         try:
             os.replace(tmp, target)  # atomic: another process may race us
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)
     _EXTRACTED[digest] = target
     return target
+
+
+#: pythonfmu script module name -> sha256 of the FMU that imported it into this process
+_PY_MODULES: dict[str, str] = {}
+
+
+def python_module(path: Path) -> str | None:
+    """The script module a pythonfmu FMU imports (resources/slavemodule.txt), or None."""
+    with zipfile.ZipFile(path) as z:
+        if "resources/slavemodule.txt" not in z.namelist():
+            return None
+        return z.read("resources/slavemodule.txt").decode("utf-8", "replace").strip() or None
+
+
+def check_python_module(path: Path, digest: str, unit_name: str = "fmu") -> str | None:
+    """pythonfmu FMUs import their script by module name into the running interpreter, so two of them
+    built from scripts of the same name would share one module (silently wrong outputs, or fmi2Fatal).
+    Refuse the second one; cosim's run processes restart instead (``FmuProcessConflict``)."""
+    mod = python_module(path)
+    if mod is None:
+        return None
+    other = _PY_MODULES.get(mod)
+    if other is not None and other != digest:
+        raise FmuProcessConflict(unit_name, "load", f"{path}: a pythonfmu FMU whose script module is '{mod}' "
+                                                    f"was already loaded in this process from another FMU "
+                                                    f"(sha256 {other[:12]}); two such FMUs cannot share a "
+                                                    f"process: rename one script, or run them in separate "
+                                                    f"processes")
+    return mod
 
 
 def read_fmu_description(path: str | os.PathLike, unit_name: str = "fmu"):
@@ -69,9 +109,15 @@ def read_fmu_description(path: str | os.PathLike, unit_name: str = "fmu"):
         raise FmuLoadError(unit_name, "load", f"FMU file not found: {p}")
     if not zipfile.is_zipfile(p):
         raise FmuLoadError(unit_name, "load", f"{p} is not an FMU (not a zip archive)")
-    with zipfile.ZipFile(p) as z:
-        if "modelDescription.xml" not in z.namelist():
-            raise FmuLoadError(unit_name, "load", f"{p} is not an FMU (no modelDescription.xml)")
+    try:
+        with zipfile.ZipFile(p) as z:
+            if "modelDescription.xml" not in z.namelist():
+                raise FmuLoadError(unit_name, "load", f"{p} is not an FMU (no modelDescription.xml)")
+            bad = z.testzip()
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as e:
+        raise FmuLoadError(unit_name, "load", f"{p}: damaged FMU archive ({type(e).__name__}: {e})") from None
+    if bad is not None:
+        raise FmuLoadError(unit_name, "load", f"{p}: damaged FMU archive (member {bad} fails its CRC check)")
     try:
         md = fmpy.read_model_description(str(p), validate=False)
     except Exception as e:  # fmpy raises plain exceptions for malformed XML
@@ -124,7 +170,8 @@ class FmuUnit(Unit):
         self._pending_params: dict[str, float] = {}
         self._worst = 0  # worst status seen: 3 error, 4 fatal
 
-        unzip = extract_once(self.path, self.sha256)
+        py_module = check_python_module(self.path, self.sha256, name)
+        unzip = extract_once(self.path, self.sha256, name)
         try:
             self._fmu = fmi2.FMU2Slave(guid=md.guid, unzipDirectory=str(unzip),
                                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
@@ -146,6 +193,14 @@ class FmuUnit(Unit):
             pass
         self._call("instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on))
         self._instantiated = True
+        if py_module is not None:
+            _PY_MODULES[py_module] = self.sha256
+        # Let the FMU's warnings and errors reach the log (and so a failed run's reason): enable the
+        # categories it declares for non-OK statuses, and nothing else (no per-event debug output).
+        cats = [c.name for c in md.logCategories if c.name.startswith("logStatus")
+                and not c.name.lower().endswith(("ok", "pending"))]
+        if cats and not logging_on:
+            self._call("fmi2SetDebugLogging", lambda: self._fmu.setDebugLogging(True, cats))
         f = self._fmu._functions
         self._c = self._fmu.component
         self._do_step = f["fmi2DoStep"]

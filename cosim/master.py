@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
+import numba
 import numpy as np
 
 from .system import System
@@ -79,6 +80,28 @@ _CONVERT = {
     "int_to_bool": lambda src, dst: np.copyto(dst, src != 0, casting="unsafe"),
     "real_to_bool": lambda src, dst: np.copyto(dst, src > 0.5, casting="unsafe"),
 }
+
+
+@numba.njit(cache=True)
+def first_nonfinite(buf) -> int:
+    """Index of the first NaN or infinite value of a float64 buffer, or -1 (one compiled call per step)."""
+    for k in range(buf.shape[0]):
+        if not np.isfinite(buf[k]):
+            return k
+    return -1
+
+
+def _finite_check(unit: str, names: Sequence[str], buf: np.ndarray, master: "Master") -> Callable[[], None]:
+    """An op that fails the run (reason 'nan') when ``unit`` delivered a non-finite output, naming it."""
+    names = list(names)
+
+    def check() -> None:
+        k = first_nonfinite(buf)
+        if k >= 0:
+            t = (master.n + 1) * master.h if master._ready else 0.0
+            raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {t:.4f} s "
+                                          f"(a non-finite value delivered to another unit)")
+    return check
 
 
 @dataclass
@@ -145,6 +168,8 @@ class Master:
                     share = dst_bufs[dk]
             getter, sbuf = self.units[g.unit].make_getter(g.names, out=share)
             self._getters[g.unit].append(getter)
+            if g.type is VarType.REAL:  # every value that crosses to another unit is checked as finite
+                self._getters[g.unit].append(_finite_check(g.unit, g.names, sbuf, self))
             self._published[(g.unit, tuple(g.names))] = sbuf
             if share is not None:
                 continue
@@ -203,16 +228,15 @@ class Master:
         """Advance ``n_steps`` macro steps (or until an observer stops or a unit fails)."""
         if not self._ready:
             self.initialize()
-        ops = self._ops()
-        for ob in self.observers:
-            ob.on_start(self)
-        hooks = [h for h in (ob.step_hook(self) for ob in self.observers) if h is not None]
-        ops += hooks
-        periodic = [ob for ob in self.observers if ob.period > 0]
         status, reason = RunStatus.OK, "completed"
         end = self.n + int(n_steps)
         t0 = time.perf_counter()
         try:
+            ops = self._ops()
+            for ob in self.observers:
+                ob.on_start(self)
+            ops += [h for h in (ob.step_hook(self) for ob in self.observers) if h is not None]
+            periodic = [ob for ob in self.observers if ob.period > 0]
             while self.n < end:
                 stop = end
                 for ob in periodic:

@@ -9,7 +9,8 @@ from typing import Callable, Sequence
 import numba
 import numpy as np
 
-from .master import Master, Observer, RunResult, RunStatus, StopRun
+from .master import Master, Observer, RunResult, RunStatus, StopRun, first_nonfinite
+from .unit import StepFailed
 
 TWO_PI = 2.0 * math.pi
 
@@ -142,6 +143,12 @@ class LandingRecorder(Observer):
         if self._has_land:
             self._land_get()
         n = master.units[self.body].n
+        for unit, names, buf in ((self.controller, [f"phase_{i}" for i in range(1, 5)], self._phase),
+                                 (self.body, self._diag_names, self._diag)):
+            k = first_nonfinite(buf)
+            if k >= 0:  # a recorder never stores a non-finite value silently
+                raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {n * master.h:.4f} s "
+                                              f"(recorded at a landing)")
         ph = self._phase
         sweep = self.swept()
         aep = self.phi_aep() if self.phi_aep else float("nan")
@@ -200,6 +207,12 @@ class TimeseriesRecorder(Observer):
         row[0] = master.n
         for g, buf, cols in self._gets:
             g()
+            if buf.dtype == np.float64:
+                k = first_nonfinite(buf)
+                if k >= 0:
+                    name = self.names[cols[k] - 1]
+                    raise StepFailed(name.split(".", 1)[0], "nan", f"output '{name.split('.', 1)[1]}' = "
+                                     f"{buf[k]!r} at t = {master.time:.4f} s (recorded as a time series)")
             row[cols] = buf
         self._k += 1
 
@@ -253,6 +266,23 @@ class ParameterSchedule(Observer):
                     values = {r["name"]: v}
                 master.units[r["unit"]].set_parameters(values)
                 self.current[r["record_key"]] = float(v)
+
+
+class WallClockLimit(Observer):
+    """Fails a run that takes longer than ``limit_s`` of wall time (reason 'timeout', retried on a rerun)."""
+
+    period = 1000
+
+    def __init__(self, limit_s: float):
+        self.limit_s = limit_s
+
+    def on_start(self, master: Master) -> None:
+        self._t0 = time.perf_counter()
+
+    def on_period(self, master: Master) -> None:
+        if time.perf_counter() - self._t0 > self.limit_s:
+            raise StopRun(f"timeout: more than {self.limit_s:g} s of wall time at t = {master.time:.2f} s",
+                          RunStatus.FAILED)
 
 
 class FallDetector(Observer):

@@ -79,6 +79,12 @@ def fig_landing_bias(events: pd.DataFrame):
     return fig
 
 
+def incomplete_runs(out_dir: str | Path) -> dict[str, str]:
+    """The manifest's runs that have parts on disk but are not complete (a deleted or damaged part)."""
+    store = ResultStore(out_dir)
+    return store.incomplete(store.run_ids())
+
+
 def _manifest(out_dir: Path) -> dict:
     p = Path(out_dir) / "manifest.json"
     return json.loads(p.read_text()) if p.is_file() else {}
@@ -326,6 +332,11 @@ def write_report(out_dir: str | Path, path: str | Path | None = None) -> Path:
              f"{html.escape(str(man.get('fmu', {}).get('model_name', '?')))} sha256 "
              f"{html.escape(str(man.get('fmu', {}).get('sha256', '?'))[:16])}; {len(runs)} run(s), "
              f"{int((runs['status'] == 'ok').sum())} ok</p>"]
+    missing = incomplete_runs(out_dir)
+    if missing:
+        parts.append("<p><b>Left out, incomplete:</b> " + "; ".join(
+            f"run {html.escape(r)} ({html.escape(w)})" for r, w in missing.items())
+            + ". Rerun the study to recompute them.</p>")
     for name in order:
         df = tabs.get(name)
         if df is None:

@@ -1,30 +1,54 @@
-"""Results on disk: one atomic Parquet part per run, merged views, and the manifest.
+"""Results on disk: one atomic, checksummed Parquet part per run, merged views, the manifest, a lock.
 
 Layout of an output folder::
 
-    manifest.json                 the study text, resolved runs, FMU GUID/sha256, versions, git commit
+    manifest.json                 the study, its resolved runs with their identities, versions, git commit
+    .lock                         held (flock) by the cosim process writing this folder; holds its pid
     parts/<run_id>/events.parquet one row per landing
     parts/<run_id>/timeseries.parquet (when recorded)
-    parts/<run_id>/run.parquet    one row; written last, so its presence marks the run complete
-    runs.parquet, events.parquet, timeseries.parquet   merged views (rebuilt by merge())
+    parts/<run_id>/run.parquet    one row; written last. It records the row count and sha256 of
+                                  every other part of the run, so a deleted or damaged part is noticed
+    runs.parquet, events.parquet, timeseries.parquet   merged views of the manifest's runs (merge())
 
-Every file is written to a temporary name and renamed, so a killed process leaves
-either a complete part or none. Only ``wall_time_s`` in run.parquet differs between
+Every file is written to a temporary name and renamed, so a killed process leaves either a
+complete part or none. A run is complete only when its run.parquet reads and every part it
+lists exists with the recorded checksum. Only ``wall_time_s`` in run.parquet differs between
 two runs of the same study; everything else is bit-identical.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
+import hashlib
+import io
 import json
 import os
 import platform
+import socket
 import subprocess
 import tempfile
+import time
 from importlib import metadata
 from pathlib import Path
 
 import pandas as pd
 
 TABLES = ("runs", "events", "timeseries")
+PART_TABLES = ("events", "timeseries")
+MANIFEST = "manifest.json"
+
+#: Failure reasons that say nothing about the run itself (wall clock, a dead process, a task that
+#: never ran): a rerun of the study retries them. Other failures (fall, nan, bad parameters) are
+#: results and are kept unless ``--retry-failed`` is given.
+TRANSIENT_REASONS = ("timeout", "worker-death", "task-error", "crash", "interrupted")
+
+
+class ResultsError(Exception):
+    """A problem with an output folder (not a cosim folder, damaged, locked, read-only); names the path."""
+
+
+def is_transient(reason: str) -> bool:
+    return str(reason).split(":", 1)[0].strip() in TRANSIENT_REASONS
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -40,15 +64,45 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def write_parquet(df: pd.DataFrame, path: Path) -> None:
-    import io
+def parquet_bytes(df: pd.DataFrame) -> bytes:
     buf = io.BytesIO()
     df.to_parquet(buf, index=False, engine="pyarrow", compression="zstd")
-    _atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_parquet(df: pd.DataFrame, path: Path) -> None:
+    _atomic_write_bytes(path, parquet_bytes(df))
 
 
 def write_json(obj, path: Path) -> None:
     _atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n").encode())
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def encode_run(run_id: str, run_row: dict, events: pd.DataFrame, timeseries: pd.DataFrame | None
+               ) -> dict[str, bytes]:
+    """The Parquet parts of one run as bytes (encoded where the run ran, written by the client).
+
+    The run row gains ``part_<table>_rows`` and ``part_<table>_sha256`` for each part, so that
+    completeness can be checked against it later."""
+    events = events.copy()
+    events.insert(0, "run_id", run_id)
+    files = {"events.parquet": parquet_bytes(events)}
+    rows = {"events": len(events)}
+    if timeseries is not None:
+        ts = timeseries.copy()
+        ts.insert(0, "run_id", run_id)
+        files["timeseries.parquet"] = parquet_bytes(ts)
+        rows["timeseries"] = len(ts)
+    row = dict(run_row)
+    for t in PART_TABLES:
+        row[f"part_{t}_rows"] = rows.get(t, -1)
+        row[f"part_{t}_sha256"] = sha256_bytes(files[f"{t}.parquet"]) if t in rows else ""
+    files["run.parquet"] = parquet_bytes(pd.DataFrame([row]))
+    return files
 
 
 class ResultStore:
@@ -58,44 +112,193 @@ class ResultStore:
     def part(self, run_id: str) -> Path:
         return self.dir / "parts" / run_id
 
-    def is_done(self, run_id: str) -> bool:
-        return (self.part(run_id) / "run.parquet").is_file()
+    # ---- completeness -----------------------------------------------------------------
+    def run_row(self, run_id: str) -> dict | None:
+        """The run's recorded row if the run is complete (every listed part present, checksums
+        equal), else None."""
+        return self.check(run_id)[0]
 
-    def done_ids(self) -> set[str]:
-        parts = self.dir / "parts"
-        if not parts.is_dir():
-            return set()
-        return {p.name for p in parts.iterdir() if (p / "run.parquet").is_file()}
+    def check(self, run_id: str) -> tuple[dict | None, str]:
+        """(row, "") for a complete run; (None, why) otherwise ('missing', 'events.parquet deleted', ...)."""
+        d = self.part(run_id)
+        rp = d / "run.parquet"
+        if not rp.is_file():
+            return None, "not run"
+        try:
+            row = pd.read_parquet(rp).iloc[0].to_dict()
+        except Exception as e:  # a damaged part is an incomplete run, never a crash
+            return None, f"run.parquet unreadable ({type(e).__name__})"
+        for t in PART_TABLES:
+            want = row.get(f"part_{t}_sha256")
+            if want is None:
+                return None, "written by an older cosim (no part checksums)"
+            p = d / f"{t}.parquet"
+            if not want:
+                continue
+            if not p.is_file():
+                return None, f"{t}.parquet missing"
+            if sha256_bytes(p.read_bytes()) != want:
+                return None, f"{t}.parquet does not match the checksum in run.parquet"
+        return row, ""
+
+    def complete_rows(self, run_ids: list[str]) -> dict[str, dict]:
+        out = {}
+        for r in run_ids:
+            row = self.run_row(r)
+            if row is not None:
+                out[r] = row
+        return out
+
+    def incomplete(self, run_ids: list[str]) -> dict[str, str]:
+        """Runs with some part on disk that is not complete, and why."""
+        out = {}
+        for r in run_ids:
+            if self.part(r).is_dir():
+                row, why = self.check(r)
+                if row is None:
+                    out[r] = why
+        return out
+
+    # ---- writing ----------------------------------------------------------------------
+    def write_encoded(self, run_id: str, files: dict[str, bytes]) -> None:
+        """Write a run's encoded parts; run.parquet last, so its presence marks completion."""
+        d = self.part(run_id)
+        (d / "run.parquet").unlink(missing_ok=True)  # an old, incomplete run must not look complete
+        for name in sorted(files):
+            if name != "run.parquet":
+                _atomic_write_bytes(d / name, files[name])
+        for t in PART_TABLES:  # a part of an earlier attempt that this attempt did not write
+            if f"{t}.parquet" not in files:
+                (d / f"{t}.parquet").unlink(missing_ok=True)
+        _atomic_write_bytes(d / "run.parquet", files["run.parquet"])
 
     def write_run(self, run_id: str, run_row: dict, events: pd.DataFrame,
                   timeseries: pd.DataFrame | None) -> None:
-        d = self.part(run_id)
-        events = events.copy()
-        events.insert(0, "run_id", run_id)
-        write_parquet(events, d / "events.parquet")
-        if timeseries is not None:
-            ts = timeseries.copy()
-            ts.insert(0, "run_id", run_id)
-            write_parquet(ts, d / "timeseries.parquet")
-        write_parquet(pd.DataFrame([run_row]), d / "run.parquet")  # last: marks completion
+        self.write_encoded(run_id, encode_run(run_id, run_row, events, timeseries))
+
+    # ---- reading ----------------------------------------------------------------------
+    def manifest(self) -> dict:
+        return read_manifest(self.dir)
+
+    def run_ids(self) -> list[str]:
+        """The manifest's runs, in study order (empty without a manifest)."""
+        p = self.dir / MANIFEST
+        if not p.is_file():
+            return []
+        return [r["run_id"] for r in self.manifest().get("runs", [])]
 
     def read(self, table: str, run_ids: list[str] | None = None) -> pd.DataFrame:
-        """Concatenate the parts of ``table`` in run order (the order of ``run_ids``, else sorted)."""
+        """Concatenate the complete runs' parts of ``table`` in study order (the manifest's runs
+        unless ``run_ids`` is given). Runs of other studies or incomplete runs are never read."""
         name = "run" if table == "runs" else table
-        ids = run_ids if run_ids is not None else sorted(self.done_ids())
-        frames = [pd.read_parquet(self.part(r) / f"{name}.parquet") for r in ids
-                  if (self.part(r) / f"{name}.parquet").is_file() and self.is_done(r)]
+        ids = run_ids if run_ids is not None else self.run_ids()
+        frames = []
+        for r in ids:
+            if self.run_row(r) is None:
+                continue
+            p = self.part(r) / f"{name}.parquet"
+            if p.is_file():
+                try:
+                    frames.append(pd.read_parquet(p))
+                except Exception as e:
+                    raise ResultsError(f"{p}: unreadable Parquet part ({type(e).__name__}: {e}); "
+                                       f"rerun the study to recompute it") from None
         frames = [f for f in frames if len(f.columns)]
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
     def merge(self, run_ids: list[str] | None = None) -> None:
         for t in TABLES:
             df = self.read(t, run_ids)
+            target = self.dir / f"{t}.parquet"
             if len(df.columns):
-                write_parquet(df, self.dir / f"{t}.parquet")
+                write_parquet(df, target)
+            else:
+                target.unlink(missing_ok=True)
 
     def write_manifest(self, manifest: dict) -> None:
-        write_json(manifest, self.dir / "manifest.json")
+        write_json(manifest, self.dir / MANIFEST)
+
+
+def read_manifest(out_dir: str | Path) -> dict:
+    """The folder's manifest.json; a clear ResultsError names it when it is not a cosim manifest."""
+    p = Path(out_dir) / MANIFEST
+    try:
+        man = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ResultsError(f"{Path(out_dir)}: no {MANIFEST} (not a cosim output folder)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ResultsError(f"{p}: not a cosim manifest ({type(e).__name__}: {e}); move it away, or use "
+                           f"another --out") from None
+    if not isinstance(man, dict) or not isinstance(man.get("runs"), list) or "study" not in man:
+        raise ResultsError(f"{p}: not a cosim manifest (no 'study' and 'runs'); move it away, or use another --out")
+    return man
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """--out must be a writable folder (or creatable); a clear ResultsError otherwise."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ResultsError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ResultsError(f"--out {out_dir}: cannot create the folder ({e.strerror})") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise ResultsError(f"--out {out_dir}: the folder is not writable")
+
+
+class FolderLock:
+    """An exclusive lock on an output folder (flock on DIR/.lock, released when the process dies).
+
+    A second cosim process on the same folder gets a ResultsError naming the owner's pid."""
+
+    def __init__(self, out_dir: Path, what: str = "cosim run"):
+        self.path = Path(out_dir) / ".lock"
+        self.what = what
+        self._fd: int | None = None
+
+    def __enter__(self) -> "FolderLock":
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            owner = ""
+            try:
+                owner = os.pread(fd, 512, 0).decode(errors="replace").strip()
+            finally:
+                os.close(fd)
+            if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise ResultsError(f"{self.path.parent}: in use by another cosim process ({owner or 'unknown'}); "
+                                   f"wait for it to finish, or use another --out") from None
+            raise
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{self.what}, pid {os.getpid()} on {socket.gethostname()}, since "
+                      f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._fd is not None:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    @staticmethod
+    def holder(out_dir: Path) -> str | None:
+        """Who holds the folder's lock now, or None when nobody does."""
+        p = Path(out_dir) / ".lock"
+        if not p.is_file():
+            return None
+        fd = os.open(p, os.O_RDONLY)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except OSError:
+                return os.pread(fd, 512, 0).decode(errors="replace").strip() or "another process"
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
 
 
 def git_commit() -> str:

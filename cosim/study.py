@@ -56,13 +56,15 @@ class StudyError(Exception):
 
 @dataclass
 class RunSpec:
-    """Everything one run needs; ``config`` is hashed into ``run_id``."""
+    """Everything one run needs. ``run_id`` starts as a hash of ``config``; the execution replaces it
+    with the hash of the full ``identity`` (config plus every unit's identity, cosim.identity)."""
 
     study: str
     index: int
     config: dict
     run_id: str = ""
     sweep: dict = field(default_factory=dict)
+    identity: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.run_id:
@@ -80,6 +82,7 @@ class Study:
     text: str
     data: dict
     quick: bool = False
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -120,34 +123,161 @@ def _deep_merge(a: dict, b: dict, depth: int = 0, table: str = "") -> dict:
     return out
 
 
-def _check_schema(path: Path, data: dict) -> None:
+#: Longest run accepted without ``--allow-long`` (simulated s): 6e6 steps at 0.1 ms, about 15 min of one
+#: core; a longer duration is usually a typo (and a time series of it may not fit in memory).
+MAX_RUN_DURATION_S = 600.0
+#: The macro step at which the body's stability is established over its documented parameter ranges
+#: (docs/body.md, "Stability": at 1e-4 s with K_TL <= 3e6 N/m, D_TL <= 600 N s/m, sigma <= 1 N m s/rad;
+#: the defaults diverge from 3e-4 s on, stiff legs from 2e-4 s); a larger step is warned about.
+BODY_STABLE_STEP_S = 1e-4
+
+
+def _type_name(want) -> str:
+    return want.__name__ if isinstance(want, type) else "/".join(t.__name__ for t in want)
+
+
+def _check_schema(path: Path, data: dict, prefix: str = "") -> None:
+    """Every table and key is known and has the right type; ``[quick.*]`` by the same schema."""
     for table, value in data.items():
-        if table not in _SCHEMA:
-            raise StudyError(path, f"[{table}]", f"unknown table; expected one of {', '.join(_SCHEMA)}")
+        where = f"{prefix}{table}"
+        if prefix == "" and table == "quick":
+            if not isinstance(value, dict):
+                raise StudyError(path, "quick", "must be a table")
+            for sub, v in value.items():
+                if sub not in _SCHEMA["quick"]:
+                    raise StudyError(path, f"[quick.{sub}]", f"unknown table; expected one of "
+                                                             f"{', '.join(_SCHEMA['quick'])}")
+            _check_schema(path, value, "quick.")
+            continue
+        if table not in _SCHEMA or table == "quick":
+            raise StudyError(path, f"[{where}]", f"unknown table; expected one of "
+                                                 f"{', '.join(t for t in _SCHEMA if t != 'quick')}")
         if not isinstance(value, dict):
-            raise StudyError(path, table, "must be a table")
+            raise StudyError(path, where, "must be a table")
         for key, v in value.items():
             want = _SCHEMA[table].get(key)
             if want is None:
-                raise StudyError(path, f"{table}.{key}", f"unknown field; expected one of "
-                                                        f"{', '.join(_SCHEMA[table])}")
+                raise StudyError(path, f"{where}.{key}", f"unknown field; expected one of "
+                                                         f"{', '.join(_SCHEMA[table])}")
             if not isinstance(v, want) or isinstance(v, bool) and want is not bool:
-                tn = want.__name__ if isinstance(want, type) else "/".join(t.__name__ for t in want)
-                raise StudyError(path, f"{table}.{key}", f"must be {tn}, got {type(v).__name__} {v!r}")
-    for table in ("controller", "body"):
-        for k, v in data.get(table, {}).get("parameters", {}).items():
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise StudyError(path, f"{table}.parameters.{k}", f"must be a number, got {v!r}")
-            if not math.isfinite(v):
-                raise StudyError(path, f"{table}.parameters.{k}", f"must be finite, got {v!r}")
+                raise StudyError(path, f"{where}.{key}", f"must be {_type_name(want)}, got {type(v).__name__} {v!r}")
+        for unit in ("controller", "body"):
+            if table == unit:
+                for k, v in value.get("parameters", {}).items():
+                    if isinstance(v, bool) or not isinstance(v, (int, float)):
+                        raise StudyError(path, f"{where}.parameters.{k}", f"must be a number, got {v!r}")
+    _check_finite(path, data, prefix)
 
 
-def load_study(path: str | Path, quick: bool = False) -> Study:
-    """Parse and check a study file; ``quick`` applies its [quick] overrides."""
+def _check_finite(path: Path, obj, where: str) -> None:
+    """No NaN or infinity anywhere (TOML allows both): each is named by its key."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _check_finite(path, v, f"{where}.{k}" if where and not where.endswith(".") else f"{where}{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            _check_finite(path, v, f"{where}[{i}]")
+    elif isinstance(obj, float) and not math.isfinite(obj):
+        raise StudyError(path, where, f"must be a finite number, got {obj!r}")
+
+
+def _read_text(p: Path) -> str:
+    try:
+        return p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise StudyError(p, "", f"not a UTF-8 text file (byte 0x{e.object[e.start]:02x} at position {e.start}); "
+                                f"save it as UTF-8") from None
+    except IsADirectoryError:
+        raise StudyError(p, "", "is a folder, not a study file") from None
+    except OSError as e:
+        raise StudyError(p, "", f"cannot read the study file ({e.strerror})") from None
+
+
+def _steps(path: Path, fld: str, seconds: float, h: float, minimum: int = 0) -> int:
+    """A duration as an integer number of steps; it must be a whole number of steps (time is n·h)."""
+    n = seconds / h
+    k = int(round(n))
+    if abs(n - k) > 1e-9 * max(1.0, abs(n)):
+        raise StudyError(path, fld, f"{seconds!r} s is not a whole number of steps of step_size_s = {h!r} s "
+                                    f"({n:.6g} steps); use e.g. {k * h:.10g} s")
+    if k < minimum:
+        raise StudyError(path, fld, f"{seconds!r} s is shorter than {minimum} step(s) of {h!r} s")
+    return k
+
+
+def _check_study_table(p: Path, data: dict) -> None:
+    s = data["study"]
+    if s.get("kind", "single") not in KINDS:
+        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(KINDS)}")
+    if "duration_s" not in s and s.get("kind", "single") in ("single", "grid"):
+        raise StudyError(p, "study.duration_s", "missing")
+    h = s.get("step_size_s", 1e-4)
+    if not h > 0:
+        raise StudyError(p, "study.step_size_s", f"must be > 0, got {h!r}")
+    if "duration_s" in s:
+        if not s["duration_s"] > 0:
+            raise StudyError(p, "study.duration_s", f"must be > 0, got {s['duration_s']!r}")
+        _steps(p, "study.duration_s", float(s["duration_s"]), float(h), 1)
+    if s.get("scheme", "gauss-seidel") not in ("gauss-seidel", "jacobi"):
+        raise StudyError(p, "study.scheme", f"must be 'gauss-seidel' or 'jacobi', got {s['scheme']!r}")
+    ref = data.get("controller", {}).get("fmu", BUILTIN_PREFIX + "PhaseResetCPG")
+    if ref.startswith(BUILTIN_PREFIX) and ref[len(BUILTIN_PREFIX):] not in BUILTIN_FMUS:
+        raise StudyError(p, "controller.fmu", f"unknown built-in {ref!r}; built-ins: "
+                                              f"{', '.join(BUILTIN_PREFIX + b for b in BUILTIN_FMUS)}")
+    rec = data.get("record", {})
+    for i, name in enumerate(rec.get("timeseries", [])):
+        if not isinstance(name, str) or name.count(".") != 1 or not all(name.split(".")):
+            raise StudyError(p, f"record.timeseries[{i}]", f"must be 'unit.variable', got {name!r}")
+    if rec.get("every_steps", 1) < 1:
+        raise StudyError(p, "record.every_steps", f"must be >= 1, got {rec['every_steps']!r}")
+    if "min_off_s" in rec:
+        if rec["min_off_s"] < 0:
+            raise StudyError(p, "record.min_off_s", f"must be >= 0, got {rec['min_off_s']!r}")
+        _steps(p, "record.min_off_s", float(rec["min_off_s"]), float(h))
+    a = data.get("analysis", {})
+    for key in ("n_strides",):
+        if key in a and a[key] < 2:
+            raise StudyError(p, f"analysis.{key}", f"must be >= 2, got {a[key]!r}")
+    for key in ("tol_rad", "bandwidth_rad"):
+        if key in a and not a[key] > 0:
+            raise StudyError(p, f"analysis.{key}", f"must be > 0, got {a[key]!r}")
+    if "skip_s" in a and a["skip_s"] < 0:
+        raise StudyError(p, "analysis.skip_s", f"must be >= 0, got {a['skip_s']!r}")
+
+
+def _warnings(data: dict) -> list[str]:
+    """Accepted but suspicious values, said out loud."""
+    out = []
+    h = float(data["study"].get("step_size_s", 1e-4))
+    if h > BODY_STABLE_STEP_S:
+        out.append(f"study.step_size_s = {h!r} s is above {BODY_STABLE_STEP_S:g} s, the step at which the "
+                   f"body's explicit RK4 is known to be stable (docs/body.md, Stability: the defaults diverge "
+                   f"from 3e-4 s, stiff legs from 2e-4 s): runs may diverge")
+    deltas = []
+    ini = data.get("initial", {})
+    if "delta_13" in ini:
+        deltas.append(("initial.delta_13", ini["delta_13"]))
+    for table in ("grid", "ramp"):
+        for i, v in enumerate(data.get(table, {}).get("initial_delta_13", []) or []):
+            deltas.append((f"{table}.initial_delta_13[{i}]", v))
+    for i, v in enumerate(data.get("return_map", {}).get("transient_initial_delta_13", []) or []):
+        deltas.append((f"return_map.transient_initial_delta_13[{i}]", v))
+    for fld, v in deltas:
+        if isinstance(v, (int, float)) and not 0 <= v < 2 * math.pi:
+            out.append(f"{fld} = {v!r} rad is outside [0, 2π): it is used as {v % (2 * math.pi):.6g} rad (Eq. 5)")
+    return out
+
+
+def load_study(path: str | Path, quick: bool = False, allow_long: bool = False) -> Study:
+    """Parse and check a study file; ``quick`` applies its [quick] overrides.
+
+    Everything is checked before the first step, whichever variant is asked for: the schema of
+    every table including ``[quick.*]``, finiteness, whole numbers of steps, the kind's own table
+    and its expansion, for the full study and for its quick variant."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise StudyError(p, "", "study file not found")
-    text = p.read_text()
+    text = _read_text(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -155,34 +285,41 @@ def load_study(path: str | Path, quick: bool = False) -> Study:
     _check_schema(p, data)
     if "study" not in data:
         raise StudyError(p, "[study]", "missing; a study needs at least [study] with a duration_s")
-    if quick:
-        if "quick" not in data:
-            raise StudyError(p, "[quick]", "this study has no quick variant")
-        data = _deep_merge(data, data["quick"])
-    data.pop("quick", None)
-    s = data["study"]
-    if s.get("kind", "single") not in KINDS:
-        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(KINDS)}")
-    if "duration_s" not in s and s.get("kind", "single") in ("single", "grid"):
-        raise StudyError(p, "study.duration_s", "missing")
-    if not s.get("duration_s", 1.0) > 0:
-        raise StudyError(p, "study.duration_s", f"must be > 0, got {s['duration_s']}")
-    if not s.get("step_size_s", 1e-4) > 0:
-        raise StudyError(p, "study.step_size_s", f"must be > 0, got {s['step_size_s']}")
-    if s.get("scheme", "gauss-seidel") not in ("gauss-seidel", "jacobi"):
-        raise StudyError(p, "study.scheme", f"must be 'gauss-seidel' or 'jacobi', got {s['scheme']!r}")
-    ref = data.get("controller", {}).get("fmu", BUILTIN_PREFIX + "PhaseResetCPG")
-    if ref.startswith(BUILTIN_PREFIX) and ref[len(BUILTIN_PREFIX):] not in BUILTIN_FMUS:
-        raise StudyError(p, "controller.fmu", f"unknown built-in {ref!r}; built-ins: "
-                                              f"{', '.join(BUILTIN_PREFIX + b for b in BUILTIN_FMUS)}")
-    for i, name in enumerate(data.get("record", {}).get("timeseries", [])):
-        if not isinstance(name, str) or "." not in name:
-            raise StudyError(p, f"record.timeseries[{i}]", f"must be 'unit.variable', got {name!r}")
-    if data.get("record", {}).get("every_steps", 1) < 1:
-        raise StudyError(p, "record.every_steps", "must be >= 1")
-    study = Study(p, text, data, quick)
-    _check_kind(study)
-    return study
+    if quick and "quick" not in data:
+        raise StudyError(p, "[quick]", "this study has no quick variant")
+    variants = [False] + ([True] if "quick" in data else [])
+    chosen = None
+    for q in variants:
+        d = _deep_merge(data, data["quick"]) if q else copy.deepcopy(data)
+        d.pop("quick", None)
+        try:
+            _check_study_table(p, d)
+            study = Study(p, text, d, q, warnings=_warnings(d))
+            runs = expand(study)
+            _check_durations(p, runs, allow_long)
+        except StudyError as e:
+            if q and not quick:  # checked although not asked for: say which variant
+                raise StudyError(p, f"[quick] variant: {e.field}", e.message) from None
+            raise
+        if q == quick:
+            chosen = study
+    return chosen
+
+
+def _check_durations(p: Path, runs: list, allow_long: bool) -> None:
+    for r in runs:
+        t = r.config["steps"] * r.config["step_size_s"]
+        if t > MAX_RUN_DURATION_S and not allow_long:
+            raise StudyError(p, "study.duration_s" if r.config["kind"] in ("single", "grid") else r.config["kind"],
+                             f"run {r.index} lasts {t:g} s of simulated time, more than the maximum of "
+                             f"{MAX_RUN_DURATION_S:g} s; give --allow-long if you mean it")
+        rec = r.config["record"]
+        if rec["timeseries"]:
+            rows = r.config["steps"] // rec["every_steps"] + 1
+            gib = rows * (len(rec["timeseries"]) + 1) * 8 / 2 ** 30
+            if gib > 2.0:
+                raise StudyError(p, "record.every_steps", f"run {r.index} would record {rows} time-series rows "
+                                                          f"({gib:.1f} GiB); record less often")
 
 
 def initial_phases(delta_13: float, phase_1: float = math.pi) -> dict[str, float]:
@@ -206,7 +343,7 @@ def base_config(study: Study) -> dict:
     return {
         "study": study.name,
         "kind": study.kind,
-        "steps": int(round(float(s.get("duration_s", 0.0)) / h)),  # ramps and return maps set their own
+        "steps": int(round(float(s.get("duration_s", 0.0)) / h)),  # checked whole; ramps and maps set their own
         "step_size_s": h,
         "scheme": s.get("scheme", "gauss-seidel"),
         "controller_fmu": study.controller_fmu,
@@ -236,11 +373,6 @@ def _numbers(path: Path, fld: str, xs, n: int | None = None, allow_empty: bool =
     if n is not None and len(xs) != n:
         raise StudyError(path, fld, f"must have exactly {n} numbers [from, to], got {xs!r}")
     return [float(x) for x in xs]
-
-
-def _check_kind(study: Study) -> None:
-    """Check the kind's own table now, so `cosim validate` reports it before anything runs."""
-    expand(study)
 
 
 def _assign(cfg: dict, unit: str, name: str, value: float) -> dict:
@@ -274,6 +406,15 @@ def _deltas(study: Study, table: str, key: str, default: list | None) -> list[fl
     return _numbers(study.path, f"{table}.{key}", v)
 
 
+def _check_swept_values(p: Path, fld: str, unit: str, name: str, values: list[float]) -> None:
+    """Values a sweep gives a virtual parameter must be meaningful (the units check their own)."""
+    if (unit, name) == ("controller", "beta"):
+        for v in values:
+            if not 0 < v < 1:
+                raise StudyError(p, fld, f"duty factor β = {v!r} must lie strictly between 0 and 1 "
+                                         f"(T_st = β T_sw/(1 − β), Eq. 3)")
+
+
 def _ramp_runs(study: Study, base: dict, rp: dict, where: str) -> list[dict]:
     p = study.path
     unit, name = _split(p, f"{where}.parameter", rp.get("parameter"))
@@ -283,30 +424,53 @@ def _ramp_runs(study: Study, base: dict, rp: dict, where: str) -> list[dict]:
     h = base["step_size_s"]
     settle = float(rp.get("settle_s", 10.0))
     if settle < 0:
-        raise StudyError(p, f"{where}.settle_s", "must be >= 0")
+        raise StudyError(p, f"{where}.settle_s", f"must be >= 0, got {settle!r}")
+    s0 = _steps(p, f"{where}.settle_s", settle, h)
     dirs = [(d, _numbers(p, f"{where}.{d}", rp[d], 2)) for d in ("up", "down") if d in rp]
     if not dirs:
         raise StudyError(p, where, "needs 'up = [from, to]' and/or 'down = [from, to]'")
+    if mode == "staircase":
+        for key in ("rate_per_s",):
+            if key in rp:
+                raise StudyError(p, f"{where}.{key}", "applies to mode = 'continuous' only")
+        step = float(rp.get("step", 0.1))
+        if not step > 0:
+            raise StudyError(p, f"{where}.step", f"must be > 0 (the direction comes from 'up'/'down'), got {step!r}")
+        dwell = float(rp.get("dwell_s", 5.0))
+        if not dwell > 0:
+            raise StudyError(p, f"{where}.dwell_s", f"must be > 0, got {dwell!r}")
+        dn = _steps(p, f"{where}.dwell_s", dwell, h, 1)
+    else:
+        for key in ("step", "dwell_s"):
+            if key in rp:
+                raise StudyError(p, f"{where}.{key}", "applies to mode = 'staircase' only")
+        rate = float(rp.get("rate_per_s", 0.01))
+        if not rate > 0:
+            raise StudyError(p, f"{where}.rate_per_s", f"must be > 0 (the direction comes from 'up'/'down'), "
+                                                       f"got {rate!r}")
     runs = []
     for direction, (a, b) in dirs:
         if (b - a) * (1 if direction == "up" else -1) <= 0:
             raise StudyError(p, f"{where}.{direction}", f"[{a}, {b}] does not go {direction}")
+        _check_swept_values(p, f"{where}.{direction}", unit, name, [a, b])
+        if mode == "staircase":
+            if step > abs(b - a) + 1e-12:
+                raise StudyError(p, f"{where}.step", f"{step!r} is larger than the range {direction} [{a}, {b}] "
+                                                     f"({abs(b - a):g}): only the first level would run")
+            n_lv = int(math.floor(abs(b - a) / step + 1e-9)) + 1
+            last = a + math.copysign(step * (n_lv - 1), b - a)
+            if abs(last - b) > 1e-9 * max(1.0, abs(b)):
+                study.warnings.append(f"{where}.step = {step!r} does not divide the range [{a}, {b}]: the "
+                                      f"staircase {direction} stops at {round(last, 12)!r}")
         for d13 in _deltas(study, where.split(".")[0] if "." in where else where, "initial_delta_13", None):
             cfg = _with_initial(base, d13)
             cfg["direction"] = direction
-            s0 = int(round(settle / h))
             cfg[unit].update(_assign(cfg, unit, name, a))
             cfg[unit] = dict(sorted(cfg[unit].items()))
             cfg["sweep_parameter"] = f"{unit}.{name}"
             cfg["schedule"] = [[0, unit, _assign(cfg, unit, name, a), {f"{unit}.{name}": a}]]
             levels = []
             if mode == "staircase":
-                step = abs(float(rp.get("step", 0.1)))
-                dwell = float(rp.get("dwell_s", 5.0))
-                if step <= 0 or dwell <= 0:
-                    raise StudyError(p, f"{where}.step", "step and dwell_s must be > 0")
-                n_lv = int(math.floor(abs(b - a) / step + 1e-9)) + 1
-                dn = int(round(dwell / h))
                 levels.append({"start_step": 0, "end_step": s0, "value": a, "settle": True})
                 for k in range(n_lv):
                     v = a + math.copysign(step * k, b - a)
@@ -316,14 +480,12 @@ def _ramp_runs(study: Study, base: dict, rp: dict, where: str) -> list[dict]:
                     levels.append({"start_step": st, "end_step": st + dn, "value": v, "settle": False})
                 cfg["steps"] = s0 + n_lv * dn
             else:
-                rate = abs(float(rp.get("rate_per_s", 0.01)))
-                if rate <= 0:
-                    raise StudyError(p, f"{where}.rate_per_s", "must be > 0")
-                dur = abs(b - a) / rate
+                # the ramp's end is a whole number of steps; its values are exact at both ends
+                n_ramp = max(1, int(round(abs(b - a) / rate / h)))
                 cfg["ramps"] = [{"unit": unit, "name": name, "start_step": s0,
-                                 "end_step": s0 + int(round(dur / h)), "from": a, "to": b,
+                                 "end_step": s0 + n_ramp, "from": a, "to": b,
                                  "every_steps": 100, "record_key": f"{unit}.{name}"}]
-                cfg["steps"] = s0 + int(round(dur / h))
+                cfg["steps"] = s0 + n_ramp
                 levels.append({"start_step": 0, "end_step": s0, "value": a, "settle": True})
             cfg["levels"] = levels
             runs.append(cfg)
@@ -334,24 +496,30 @@ def _return_map_runs(study: Study, base: dict, rm: dict, where: str) -> list[dic
     p = study.path
     unit, name = _split(p, f"{where}.parameter", rm.get("parameter"))
     values = _numbers(p, f"{where}.values", rm.get("values"))
+    _check_swept_values(p, f"{where}.values", unit, name, values)
     h = base["step_size_s"]
     gain = float(rm.get("clamp_gain", 40.0))
     clamp_s, release_s = float(rm.get("clamp_s", 6.0)), float(rm.get("release_s", 4.0))
-    if gain <= 0 or clamp_s <= 0 or release_s <= 0:
-        raise StudyError(p, where, "clamp_gain, clamp_s and release_s must be > 0")
+    for key, v in (("clamp_gain", gain), ("clamp_s", clamp_s), ("release_s", release_s)):
+        if not v > 0:
+            raise StudyError(p, f"{where}.{key}", f"must be > 0, got {v!r}")
+    rel = _steps(p, f"{where}.clamp_s", clamp_s, h, 1)
+    n_release = _steps(p, f"{where}.release_s", release_s, h, 1)
     targets = _numbers(p, f"{where}.clamp_delta_13", rm.get("clamp_delta_13", []), allow_empty=True)
     transients = _numbers(p, f"{where}.transient_initial_delta_13", rm.get("transient_initial_delta_13", []),
                           allow_empty=True)
     if not targets and not transients:
         raise StudyError(p, where, "needs clamp_delta_13 and/or transient_initial_delta_13")
     transient_s = float(rm.get("transient_s", clamp_s + release_s))
+    if not transient_s > 0:
+        raise StudyError(p, f"{where}.transient_s", f"must be > 0, got {transient_s!r}")
+    n_transient = _steps(p, f"{where}.transient_s", transient_s, h, 1)
     runs = []
     for v in values:
         for x in targets:
             cfg = _with_initial(base, x)
             cfg["sweep"] = {}
             _set_fixed(cfg, unit, name, v)
-            rel = int(round(clamp_s / h))
             # Hold Δ13 (and Δ24) at x with temporary couplings (Eq. 6); then release to K = 0.
             hold = {"K_1_3": gain, "K_3_1": gain, "K_2_4": gain, "K_4_2": gain,
                     "Delta_1_3": x, "Delta_3_1": -x, "Delta_2_4": x, "Delta_4_2": -x}
@@ -360,14 +528,14 @@ def _return_map_runs(study: Study, base: dict, rm: dict, where: str) -> list[dic
             cfg["controller"] = dict(sorted(cfg["controller"].items()))
             cfg["schedule"] = [[rel, "controller", free, {"clamped": 0.0}]]
             cfg["clamp"] = {"target_delta_13": x, "release_step": rel, "gain": gain}
-            cfg["steps"] = rel + int(round(release_s / h))
+            cfg["steps"] = rel + n_release
             runs.append(cfg)
         for x in transients:
             cfg = _with_initial(base, x)
             cfg["sweep"] = {}
             _set_fixed(cfg, unit, name, v)
             cfg["clamp"] = {"target_delta_13": None, "release_step": 0, "gain": 0.0}
-            cfg["steps"] = int(round(transient_s / h))
+            cfg["steps"] = n_transient
             runs.append(cfg)
     return runs
 
@@ -395,6 +563,7 @@ def expand(study: Study) -> list[RunSpec]:
         for full, vals in params.items():
             unit, name = _split(p, f"grid.parameters.{full}", full)
             axes.append((unit, name, _numbers(p, f"grid.parameters.{full}", vals)))
+            _check_swept_values(p, f"grid.parameters.{full}", unit, name, axes[-1][2])
         cfgs = []
         for d13 in _deltas(study, "grid", "initial_delta_13", None):
             combos = [[]]
@@ -421,7 +590,9 @@ def expand(study: Study) -> list[RunSpec]:
         cfgs = []
         for full, vals in n.get("parameters", {}).items():
             unit, name = _split(p, f"nested.parameters.{full}", full)
-            for v in _numbers(p, f"nested.parameters.{full}", vals):
+            nvals = _numbers(p, f"nested.parameters.{full}", vals)
+            _check_swept_values(p, f"nested.parameters.{full}", unit, name, nvals)
+            for v in nvals:
                 b = copy.deepcopy(base)
                 _set_fixed(b, unit, name, v)
                 b["nested"] = {"parameter": full, "value": v}

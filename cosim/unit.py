@@ -129,6 +129,14 @@ class Unit(ABC):
     def time(self) -> float:
         return self.n * self.step_size
 
+    def identity(self) -> dict:
+        """Everything about this unit that determines its results (hashed into the run id,
+        cosim.identity): its class and every parameter's current value, defaults included.
+        A unit with code of its own adds its version and a hash of its source."""
+        values = {n: self.get(n) for n, v in self.variables.items() if v.causality is Causality.PARAMETER}
+        return {"kind": "python", "class": f"{type(self).__module__}:{type(self).__qualname__}",
+                "parameters": values}
+
     # ---- lifecycle ---------------------------------------------------
     def set_parameters(self, values: Mapping[str, float]) -> None:
         if self.state not in (UnitState.INSTANTIATED, UnitState.INITIALIZED):

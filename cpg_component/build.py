@@ -111,7 +111,6 @@ def _xml_start(v: V.Variable) -> str:
 def generate_model_description(model: str | V.ModelDef = "PhaseResetCPG") -> str:
     """modelDescription.xml (FMI 2.0, Co-Simulation), generated from variables.py."""
     M = _model(model)
-    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         '<fmiModelDescription fmiVersion="2.0"',
@@ -119,7 +118,7 @@ def generate_model_description(model: str | V.ModelDef = "PhaseResetCPG") -> str
         f'  guid="{M.instantiation_token()}"',
         f'  description={quoteattr(M.description)}',
         '  generationTool="cpg_component/build.py"',
-        f'  generationDateAndTime="{now}"',
+        *_generation_date(),
         '  variableNamingConvention="flat"',
         f'  numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{M.model_identifier}"',
@@ -177,22 +176,57 @@ def fmu_is_stale(path: str | os.PathLike = "fmus/PhaseResetCPG.fmu") -> bool:
     return any(s.stat().st_mtime > built for s in source_files())
 
 
+def _generation_date() -> list[str]:
+    """generationDateAndTime only when SOURCE_DATE_EPOCH fixes it: the same sources give the same bytes."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if not epoch:
+        return []
+    t = _dt.datetime.fromtimestamp(int(epoch), _dt.timezone.utc)
+    return [f'  generationDateAndTime="{t.strftime("%Y-%m-%dT%H:%M:%SZ")}"']
+
+
+#: Zip entry time of every member (the zip format's earliest date): builds are byte-reproducible.
+ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def write_reproducible_zip(members: dict[str, bytes], dest: pathlib.Path) -> pathlib.Path:
+    """Write ``members`` (archive name -> bytes) to ``dest`` atomically, in sorted order, with fixed
+    timestamps and permissions, so that the same content always gives the same FMU sha256."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.parent / f".{dest.name}.{os.getpid()}.tmp"  # unique: concurrent builds do not collide
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(members):
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith((".so", ".dll", ".dylib")) else 0o644) << 16
+            zf.writestr(info, members[name])
+    os.replace(tmp, dest)  # atomic: a concurrent reader never sees a half-written FMU
+    return dest
+
+
+def _tree_members(root: pathlib.Path) -> dict[str, bytes]:
+    return {f.relative_to(root).as_posix(): f.read_bytes() for f in root.rglob("*") if f.is_file()}
+
+
 def _compile(src_dir: pathlib.Path, out_so: pathlib.Path) -> None:
     cc = os.environ.get("CC", "gcc")
-    cmd = [cc, *CFLAGS, f"-I{src_dir}", "-o", str(out_so),
-           *[str(src_dir / f) for f in C_SOURCES], *LIBS]
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    # relative paths from inside src_dir: nothing of the temporary build folder reaches the binary
+    cmd = [cc, *CFLAGS, "-I.", "-o", str(out_so.resolve()), *C_SOURCES, *LIBS]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=src_dir)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the CPG FMU failed:\n{' '.join(cmd)}\n{res.stdout}{res.stderr}")
 
 
 def build_fmu(out_dir: str | os.PathLike = "fmus", name: str = "PhaseResetCPG",
-              skip_if_fresh: bool = False, model: str = "PhaseResetCPG") -> pathlib.Path:
+              skip_if_fresh: bool = False, model: str = "PhaseResetCPG",
+              source_dir: str | os.PathLike | None = None) -> pathlib.Path:
     """Generate, compile and zip a C controller FMU (*model*: PhaseResetCPG or KuramotoCPG);
     returns the path of ``<out_dir>/<name>.fmu``.
 
-    With skip_if_fresh=True an FMU newer than all sources is left as it is.
+    With skip_if_fresh=True an FMU newer than all sources is left as it is. ``source_dir`` takes the
+    C sources from another folder (a variant of src/ with the same files).
     """
+    src_dir = pathlib.Path(source_dir) if source_dir is not None else SRC
     M = _model(model)
     out = pathlib.Path(out_dir) / f"{name}.fmu"
     if skip_if_fresh and not fmu_is_stale(out):
@@ -207,16 +241,11 @@ def build_fmu(out_dir: str | os.PathLike = "fmus", name: str = "PhaseResetCPG",
         sources.mkdir()
         binaries.mkdir(parents=True)
         for f in C_SOURCES + C_HEADERS:
-            shutil.copy2(SRC / f, sources / f)
+            shutil.copy2(src_dir / f, sources / f)
         (sources / "config.h").write_text(generate_config_h(M))
         (root / "modelDescription.xml").write_text(generate_model_description(M))
         _compile(sources, binaries / f"{M.model_identifier}.so")
-        tmp_fmu = out.parent / f".{name}.{os.getpid()}.fmu.tmp"  # unique: concurrent builds do not collide
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for f in sorted(root.rglob("*")):
-                if f.is_file():
-                    zf.write(f, f.relative_to(root).as_posix())
-        os.replace(tmp_fmu, out)  # atomic: a concurrent reader never sees a half-written FMU
+        write_reproducible_zip(_tree_members(root), out)
     return out
 
 
@@ -249,12 +278,14 @@ def is_stale(name: str, path: str | os.PathLike) -> bool:
     return any(s.stat().st_mtime > built for s in builtin_sources(name))
 
 
-def build_python_fmu(out_dir: str | os.PathLike = "fmus", name: str = "PyOpenLoopGait") -> pathlib.Path:
-    """Package py_open_loop_gait.py with pythonfmu as ``<out_dir>/<name>.fmu``.
+def build_python_fmu(out_dir: str | os.PathLike = "fmus", name: str = "PyOpenLoopGait",
+                     script: str | os.PathLike | None = None) -> pathlib.Path:
+    """Package py_open_loop_gait.py (or ``script``) with pythonfmu as ``<out_dir>/<name>.fmu``.
 
     pythonfmu names the FMU after the Fmi2Slave class (PyOpenLoopGait); the archive is built
     in a temporary folder and moved into place atomically.
     """
+    script = pathlib.Path(script) if script is not None else PY_CONTROLLER_SCRIPT
     try:
         from pythonfmu.builder import FmuBuilder
     except ImportError as e:  # pragma: no cover - pythonfmu is a dependency
@@ -262,22 +293,36 @@ def build_python_fmu(out_dir: str | os.PathLike = "fmus", name: str = "PyOpenLoo
     out = pathlib.Path(out_dir) / f"{name}.fmu"
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="pyfmu_") as tmp:
-        built = pathlib.Path(FmuBuilder.build_FMU(PY_CONTROLLER_SCRIPT, dest=tmp))
-        tmp_fmu = out.parent / f".{name}.{os.getpid()}.fmu.tmp"
-        with zipfile.ZipFile(built) as zin, zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = _complete_python_model_description(data, _python_units())
-                zout.writestr(item, data)
-        os.replace(tmp_fmu, out)
-    return out
+        built = pathlib.Path(FmuBuilder.build_FMU(script, dest=tmp))
+        with zipfile.ZipFile(built) as zin:
+            members = {i.filename: zin.read(i.filename) for i in zin.infolist() if not i.is_dir()}
+    members["modelDescription.xml"] = _complete_python_model_description(members["modelDescription.xml"],
+                                                                         _python_units(script))
+    return write_reproducible_zip(_deterministic_guid(members), out)
 
 
-def _python_units() -> dict[str, str]:
-    """UNITS of py_open_loop_gait.py (imported from its file: it is not imported as part of the package)."""
+def _deterministic_guid(members: dict[str, bytes]) -> dict[str, bytes]:
+    """pythonfmu stamps a random uuid1 GUID and the build time into modelDescription.xml; drop the time
+    and replace the GUID by one derived from the rest of the archive, so that a rebuild of the same
+    script gives the same bytes (the pythonfmu binary does not check the GUID)."""
+    import hashlib
+    import re
+    import uuid
+    md = members["modelDescription.xml"].decode()
+    md = re.sub(r'\s+generationDateAndTime="[^"]*"', "", md)
+    md = re.sub(r'(<fmiModelDescription[^>]*?\sguid=")[^"]*(")', r"\1@GUID@\2", md, count=1)
+    h = hashlib.sha256()
+    for name in sorted(members):
+        h.update(name.encode() + b"\0")
+        h.update(md.encode() if name == "modelDescription.xml" else members[name])
+    md = md.replace("@GUID@", "{" + str(uuid.UUID(h.hexdigest()[:32])) + "}", 1)
+    return {**members, "modelDescription.xml": md.encode()}
+
+
+def _python_units(script: pathlib.Path = PY_CONTROLLER_SCRIPT) -> dict[str, str]:
+    """UNITS of the script (imported from its file: it is not imported as part of the package)."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location("_py_open_loop_gait", PY_CONTROLLER_SCRIPT)
+    spec = importlib.util.spec_from_file_location("_py_controller_units", script)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return dict(mod.UNITS)

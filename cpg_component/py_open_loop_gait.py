@@ -21,7 +21,6 @@ from UNITS below, so the FMU passes `fmpy validate` and the contract's unit chec
 from __future__ import annotations
 
 import math
-import sys
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -135,9 +134,9 @@ class PyOpenLoopGait(Fmi2Slave):
             self._error = ""
         except ValueError as e:
             self._error = str(e)
+            # pythonfmu forwards log messages only for the categories the importer enabled; cosim's
+            # FmuUnit enables the error categories, so this message becomes the failed run's reason
             self.log(self._error, Fmi2Status.error)
-            # pythonfmu forwards log messages only with logging on: say it on stderr as well
-            print(f"{self.instance_name}: {self._error}", file=sys.stderr)
             return
         self._phi = [getattr(self, f"phi0_{i}") for i in range(1, 5)]
         self._prev_contact = [bool(getattr(self, f"contact_{i}")) for i in range(1, 5)]

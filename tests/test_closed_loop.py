@@ -84,9 +84,11 @@ def test_same_study_twice_gives_identical_parquet(short_study, short_result, tmp
 def test_rerun_resumes_without_recomputing(short_study, short_result, capsys):
     import io
     s = io.StringIO()
-    before = (short_result / "parts").stat().st_mtime_ns
+    parts = sorted((short_result / "parts").rglob("*.parquet"))
+    before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts}
     run_study(load_study(short_study), short_result, progress=True, stream=s)
     assert "1 of 1 runs already complete" in s.getvalue()
+    assert len(parts) == 3 and {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts} == before
 
 
 def test_bad_body_parameter_fails_the_run_with_a_reason(tmp_path, cpg_fmu):

@@ -136,13 +136,13 @@ def test_cli_inspect_contract_exit_codes(fmus, tmp_path, capsys):
     assert cosim_main(["inspect", str(fmus["KuramotoCPG"]), "--contract", "quadruped-controller"]) == 0
     assert "=> conforms" in capsys.readouterr().out
     bad = rewrite_md(fmus["KuramotoCPG"], tmp_path / "b.fmu", lambda x: x.replace('name="T_st"', 'name="Tst"'))
-    assert cosim_main(["inspect", str(bad), "--contract", "quadruped-controller"]) == 1
+    assert cosim_main(["inspect", str(bad), "--contract", "quadruped-controller"]) == 4
     out = capsys.readouterr().out
     assert re.search(r"T_st\s+Real parameter \[s\]\s+missing\s+FAIL", out), out
     # the installed entry point gives the same exit code
     r = subprocess.run([sys.executable, "-m", "cosim.cli", "inspect", str(bad), "--contract",
                         "quadruped-controller"], capture_output=True, text=True)
-    assert r.returncode == 1 and "does NOT conform" in r.stdout
+    assert r.returncode == 4 and "does NOT conform" in r.stdout
 
 
 def test_cli_fmu_build_names_and_all(tmp_path, capsys):

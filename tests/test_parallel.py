@@ -142,28 +142,4 @@ def test_timeout_fails_the_run_not_the_study(cpg_fmu, tmp_path):
     assert runs.loc[0, "status"] == "failed" and "timeout" in runs.loc[0, "reason"]
     assert 0 < runs.loc[0, "sim_time_s"] < 30.0
 
-
-def test_killed_worker_is_replaced_and_nothing_is_lost(cpg_fmu, tmp_path):
-    """SIGKILL one Dask worker process in the middle of a study: its run is rescheduled and the
-    study's results are the same as a serial run's."""
-    import psutil
-    p = grid_study(tmp_path, cpg_fmu, fs="[2.0, 2.6, 3.2]", dur=3.0)
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(p), "--out", str(out), "--workers", "2",
-                             "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    killed = None
-    t0 = time.time()
-    while killed is None and time.time() - t0 < 120 and proc.poll() is None:
-        busy = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                if "python" in c.name() and c.cpu_percent(interval=0.2) > 50]
-        if busy and (out / "manifest.json").is_file():
-            time.sleep(1.0)  # let it get into a run
-            busy[0].kill()
-            killed = busy[0].pid
-    _, err = proc.communicate(timeout=300)
-    assert killed is not None, "no busy worker found to kill"
-    assert proc.returncode == 0, err
-    runs = pd.read_parquet(out / "runs.parquet")
-    assert len(runs) == 3 and (runs["status"] == "ok").all(), runs[["status", "reason"]]
-    run_study(load_study(p), tmp_path / "serial", progress=False, serial=True)
-    identical(out, tmp_path / "serial")
+# A killed Dask worker (the one holding a run, with 1 and 2 workers): tests/test_hostile.py.

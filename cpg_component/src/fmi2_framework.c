@@ -48,7 +48,7 @@ typedef struct {
     Snapshot s;
     fmi2CallbackFunctions cb;
     char *instance_name;
-    int logging_on;
+    int logging_on; /* logEvents enabled (debug messages with fmi2OK); warnings and errors are always logged */
 } Instance;
 
 /* ---------- memory and logging ---------- */
@@ -211,6 +211,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
                                const fmi2String categories[]) {
     Instance *c = (Instance *)comp;
     size_t k;
+    int events = nCategories == 0; /* no categories named: all of them (FMI 2.0, 2.1.5) */
     CHECK(c, ANY_STATE, "fmi2SetDebugLogging");
     for (k = 0; k < nCategories; k++) {
         const char *cat = categories ? categories[k] : NULL;
@@ -218,8 +219,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
             LOG_ERROR(c, "fmi2SetDebugLogging: unknown log category %s", cat ? cat : "(null)");
             return fmi2Error;
         }
+        if (!strcmp(cat, "logEvents")) events = 1;
     }
-    c->logging_on = loggingOn ? 1 : 0;
+    c->logging_on = loggingOn && events ? 1 : 0;
     return fmi2OK;
 }
 

@@ -1,0 +1,229 @@
+"""A warm child process that runs tasks and can die alone.
+
+A controller FMU is foreign native code: a segfault or an abort inside it must end the run
+that caused it, not the orchestrator or the Dask worker. So runs execute in a child
+process started once (imports, numba caches and extracted FMUs stay warm across runs) and
+restarted when it dies. The parent sees a crash as :class:`ChildCrashed` with the signal
+(``crash: signal 11 (SIGSEGV)``), a wall-clock overrun as :class:`ChildTimeout` (the child
+is killed), an exception inside the task as :class:`ChildError`.
+
+Protocol over a socket pair (multiprocessing.connection framing, pickled tuples):
+parent -> child ``("call", "module:function", args, kwargs)``; child -> parent any number of
+``("msg", payload)`` (progress) then ``("ok", result)``, ``("err", text)`` or ``("fresh", text)``
+(the task needs a new process, e.g. two pythonfmu FMUs whose scripts share a module name).
+The child ignores SIGINT (the parent handles interrupts and stops it) and exits when its
+parent dies.
+"""
+from __future__ import annotations
+
+import atexit
+import importlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from multiprocessing.connection import Connection
+from typing import Any, Callable
+
+
+class ChildCrashed(Exception):
+    """The child died while running a task."""
+
+    def __init__(self, returncode: int | None):
+        self.returncode = returncode
+        if returncode is not None and returncode < 0:
+            try:
+                name = signal.Signals(-returncode).name
+            except ValueError:
+                name = "unknown"
+            self.reason = f"crash: signal {-returncode} ({name})"
+        else:
+            self.reason = f"crash: the run's process exited with code {returncode}"
+        super().__init__(self.reason)
+
+
+class ChildTimeout(Exception):
+    """The task ran longer than its wall-clock limit; the child was killed."""
+
+
+class ChildError(Exception):
+    """The task raised; the message carries the exception and the end of its traceback."""
+
+
+class NeedsFreshProcess(Exception):
+    """Raised by a task that cannot run in this (already used) process; the parent retries it once
+    in a new one."""
+
+
+_CHILD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1"}
+
+
+class Child:
+    """One child process; ``call`` runs ``module:function(*args, emit=..., **kwargs)`` in it."""
+
+    def __init__(self, env: dict[str, str] | None = None):
+        self.env = {**os.environ, **_CHILD_ENV, **(env or {})}
+        self._proc: subprocess.Popen | None = None
+        self._conn: Connection | None = None
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid if self._proc is not None else None
+
+    def alive(self) -> bool:
+        return self._proc is not None and self._proc.poll() is None
+
+    def start(self) -> None:
+        if self.alive():
+            return
+        self.stop()
+        parent_sock, child_sock = socket.socketpair()
+        fd = child_sock.fileno()
+        self._proc = subprocess.Popen([sys.executable, "-m", "cosim.child", str(fd), str(os.getpid())],
+                                      pass_fds=(fd,), env=self.env, stdin=subprocess.DEVNULL)
+        child_sock.close()
+        self._conn = Connection(parent_sock.detach())
+
+    def stop(self) -> None:
+        if self._conn is not None:
+            try:
+                self._conn.close()
+            except OSError:
+                pass
+            self._conn = None
+        if self._proc is not None:
+            if self._proc.poll() is None:
+                self._proc.terminate()
+                try:
+                    self._proc.wait(5)
+                except subprocess.TimeoutExpired:
+                    self._proc.kill()
+                    self._proc.wait()
+            self._proc = None
+
+    def call(self, target: str, args: tuple = (), kwargs: dict | None = None,
+             on_message: Callable[[Any], None] | None = None, timeout_s: float | None = None) -> Any:
+        """Run the task; returns its result or raises ChildCrashed, ChildTimeout or ChildError."""
+        for attempt in (0, 1):
+            try:
+                return self._call_once(target, args, kwargs or {}, on_message, timeout_s)
+            except NeedsFreshProcess:
+                self.stop()
+                if attempt:
+                    raise ChildError("the task needs a fresh process even in a new one") from None
+        raise AssertionError("unreachable")
+
+    def _call_once(self, target, args, kwargs, on_message, timeout_s):
+        self.start()
+        conn, proc = self._conn, self._proc
+        assert conn is not None and proc is not None
+        try:
+            conn.send(("call", target, args, kwargs))
+        except OSError:
+            raise self._crashed() from None
+        deadline = time.monotonic() + timeout_s if timeout_s else None
+        while True:
+            wait = 0.5 if deadline is None else max(0.0, min(0.5, deadline - time.monotonic()))
+            try:
+                ready = conn.poll(wait)
+            except OSError:
+                raise self._crashed() from None
+            if not ready:
+                if proc.poll() is not None:
+                    raise self._crashed()
+                if deadline is not None and time.monotonic() >= deadline:
+                    self.stop()
+                    raise ChildTimeout(f"timeout: killed after {timeout_s:g} s of wall time")
+                continue
+            try:
+                kind, *payload = conn.recv()
+            except (EOFError, OSError):
+                raise self._crashed() from None
+            if kind == "msg":
+                if on_message is not None:
+                    on_message(payload[0])
+            elif kind == "ok":
+                return payload[0]
+            elif kind == "err":
+                raise ChildError(payload[0])
+            elif kind == "fresh":
+                raise NeedsFreshProcess(payload[0])
+
+    def _crashed(self) -> ChildCrashed:
+        proc = self._proc
+        code = None
+        if proc is not None:
+            try:
+                code = proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+        self._proc = None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        return ChildCrashed(code)
+
+
+_SHARED: Child | None = None
+
+
+def shared_child() -> Child:
+    """The process-wide child (started on first use, restarted after a crash, stopped at exit)."""
+    global _SHARED
+    if _SHARED is None:
+        _SHARED = Child()
+        atexit.register(_SHARED.stop)
+    return _SHARED
+
+
+# ---------------------------------------------------------------- the child's side
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent_pid:
+            os._exit(0)
+
+
+def _resolve(target: str) -> Callable:
+    mod, _, name = target.partition(":")
+    return getattr(importlib.import_module(mod), name)
+
+
+def serve(fd: int, parent_pid: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the child
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    conn = Connection(fd)
+
+    def emit(payload) -> None:
+        conn.send(("msg", payload))
+
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        _, target, args, kwargs = msg
+        try:
+            result = _resolve(target)(*args, emit=emit, **kwargs)
+        except NeedsFreshProcess as e:
+            conn.send(("fresh", str(e)))
+            return
+        except BaseException as e:  # reported to the parent; the child stays usable
+            tb = traceback.format_exc(limit=-3)
+            conn.send(("err", f"{type(e).__name__}: {e}\n{tb}"))
+            continue
+        conn.send(("ok", result))
+
+
+if __name__ == "__main__":
+    # run the imported module's serve, not this __main__ copy: the task modules raise
+    # cosim.child.NeedsFreshProcess, which must be the class serve() catches
+    from cosim.child import serve as _serve
+    _serve(int(sys.argv[1]), int(sys.argv[2]))
