@@ -14,10 +14,12 @@ import numpy as np
 from body_exudyn import BodyUnit
 from cosim.fmu_unit import FmuUnit
 from cosim.master import Master
-from cosim.observers import LandingRecorder, TimeseriesRecorder
-from cosim.paths import fmus_dir
-from cosim.study import initial_phases
-from cosim.system import System, quadruped_connections
+from cosim.observers import TimeseriesRecorder
+from quadruped.recorders import LandingRecorder
+from quadruped.paths import fmus_dir
+from quadruped.study import initial_phases
+from cosim.system import System
+from quadruped.study import quadruped_connections
 
 TARGETS = [f"theta_ref_{i}_{j}" for i in range(1, 5) for j in (1, 2)]
 CONTACTS = [f"contact_{i}" for i in range(1, 5)]

@@ -11,8 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.execution import run_study
-from cosim.study import load_study
+from quadruped.runs import run_study
+from quadruped.study import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,7 +31,7 @@ def main():
     path = Path(args[0]) if args else ROOT / "studies" / "fig5_waist_stiffness.toml"
     study = load_study(path, quick="--full" not in sys.argv)
     n = len(study.runs())
-    sim = sum(r.config["steps"] * r.config["step_size_s"] for r in study.runs())
+    sim = sum(r.duration_s for r in study.runs())
     timed(study, 1)  # warm the numba and FMU caches so both cases start alike
     t1 = timed(study, 1)
     t2 = timed(study, 2)

@@ -45,6 +45,18 @@ S_CONTACT_ON = 67   # 1.0: contact model active
 S_FALL = 68         # fall_height (m)
 S_LEN = 69
 
+# offsets in the output array Y (end_of_step fills it; unit.py names each slot)
+Y_Q = 0             # 15 coordinates q
+Y_QT = 15           # 15 rates dq/dt
+Y_CONTACT = 30      # 4 contact flags (1.0 / 0.0)
+Y_TIP = 34          # 4x3 tip positions (world)
+Y_GRF = 46          # 4x3 ground reaction forces
+Y_HIP_Z = 58        # 4 hip heights
+Y_SLIP = 62         # 4 slip distances
+Y_VX = 66           # forward speed dx_1
+Y_WAIST_Z = 67      # world height of the waist joint (rear-body origin)
+Y_LEN = 68
+
 # offsets in G
 G_OFF = 0
 G_TIP = 45
@@ -237,36 +249,35 @@ def end_of_step(q, qt, I, G, S, W, Y, C):
     for i in range(NTIP):
         if pos[i, 2] > 0.0:
             S[S_ASET + i] = 0.0
-    # layout: 0:15 q, 15:30 qt, 30:34 contact, 34:46 tip, 46:58 grf, 58:62 hip z,
-    #         62:66 slip, 66 v_x, 67 rear body origin z (waist joint), 68 min body z
     for k in range(NQ):
-        Y[k] = q[k]
-        Y[NQ + k] = qt[k]
+        Y[Y_Q + k] = q[k]
+        Y[Y_QT + k] = qt[k]
     for i in range(NTIP):
         c = 1.0 if (pos[i, 2] <= 0.0 and S[S_CONTACT_ON] > 0.5) else 0.0
-        Y[30 + i] = c
+        Y[Y_CONTACT + i] = c
         C[i] = 1 if c > 0.5 else 0
         for r in range(3):
-            Y[34 + 3 * i + r] = pos[i, r]
-            Y[46 + 3 * i + r] = lam[i, r]
+            Y[Y_TIP + 3 * i + r] = pos[i, r]
+            Y[Y_GRF + 3 * i + r] = lam[i, r]
         hl = I[2 * NQ + NTIP + i]
-        Y[58 + i] = os_[hl, 2]
+        Y[Y_HIP_Z + i] = os_[hl, 2]
         if c > 0.5 and S[S_ASET + i] > 0.5:
             dx = pos[i, 0] - S[S_ANCHOR + 3 * i]
             dy = pos[i, 1] - S[S_ANCHOR + 3 * i + 1]
-            Y[62 + i] = np.sqrt(dx * dx + dy * dy)
+            Y[Y_SLIP + i] = np.sqrt(dx * dx + dy * dy)
         else:
-            Y[62 + i] = 0.0
-    Y[66] = qt[0]
-    Y[67] = os_[6, 2]
-    if S[S_CONTACT_ON] > 0.5:
-        low = min(Y[58], Y[59], Y[60], Y[61], Y[2], Y[67])
-        if low < S[S_FALL]:
-            return 2
+            Y[Y_SLIP + i] = 0.0
+    Y[Y_VX] = qt[0]
+    Y[Y_WAIST_Z] = os_[6, 2]
+    if S[S_CONTACT_ON] > 0.5 and lowest_point(Y) < S[S_FALL]:
+        return 2
     return 0
 
 
-Y_LEN = 68
+@numba.njit(cache=True)
+def lowest_point(Y) -> float:
+    """The lowest of the four hips, the front-body COM and the waist joint (the fall test)."""
+    return min(Y[Y_HIP_Z], Y[Y_HIP_Z + 1], Y[Y_HIP_Z + 2], Y[Y_HIP_Z + 3], Y[Y_Q + 2], Y[Y_WAIST_Z])
 
 
 @numba.njit(cache=True)

@@ -97,7 +97,7 @@ def _build_variables(p: BodyParams) -> dict[str, Variable]:
             ("dtheta_w", "rad/s", "waist angular velocity")]
     out += [(f"dtheta_{i}_{j}", "rad/s", f"angular velocity of joint {j} of limb {i}")
             for i in LIMBS for j in JOINTS]
-    out += [(f"contact_flag_{i}", "1", "") for i in LIMBS]  # placeholder for Y[30:34] (float copy)
+    out += [(f"contact_flag_{i}", "1", "") for i in LIMBS]  # placeholder for Y[Y_CONTACT:+4] (float copy)
     out += [(f"tip_{i}_{c}", "m", f"tip of limb {i}, world {c}") for i in LIMBS for c in "xyz"]
     out += [(f"grf_{i}_{c}", "N", f"ground reaction force on tip {i}, world {c}, Eq. (A8)")
             for i in LIMBS for c in "xyz"]
@@ -107,6 +107,11 @@ def _build_variables(p: BodyParams) -> dict[str, Variable]:
     out += [("v_x", "m/s", "forward speed of the front body (= dx_1)"),
             ("waist_z_world", "m", "world height of the waist joint")]
     assert len(out) == K.Y_LEN
+    names = [o[0] for o in out]  # the names of the kernel's output slots (kernels.Y_*)
+    for first, offset in (("x_1", K.Y_Q), ("dx_1", K.Y_QT), ("contact_flag_1", K.Y_CONTACT), ("tip_1_x", K.Y_TIP),
+                          ("grf_1_x", K.Y_GRF), ("hip_1_z", K.Y_HIP_Z), ("slip_1", K.Y_SLIP), ("v_x", K.Y_VX),
+                          ("waist_z_world", K.Y_WAIST_Z)):
+        assert names.index(first) == offset, (first, offset)
     variables: dict[str, Variable] = {}
     vr = 0
     for (name, t, c, v, u, s, d) in vs:
@@ -205,8 +210,8 @@ class BodyUnit(Unit):
             self.td = TreeData(self.p)
             # until initialize, the targets' start values follow the initial posture, so that
             # the unit starts in (PD) equilibrium; targets set by a setter afterwards win
-            if any(n in values for n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper",
-                                         "l_lower") or n.startswith("theta0_") for n in values):
+            if any(n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper", "l_lower")
+                   or n.startswith("theta0_") for n in values):
                 for (i, j) in LIMB_JOINT:
                     self.V[self._vindex[f"theta_ref_{i}_{j}"]] = self.p.theta0(i, j)
         self._refresh_derived()
@@ -285,8 +290,7 @@ class BodyUnit(Unit):
             raise StepFailed(self.name, "diverged",
                              f"state blew up (|q| > 1e3 or |dq/dt| > 1e4) at step {self.n + 1}")
         if status == 2 and not initial:
-            Y = self.Y
-            low = min(Y[58], Y[59], Y[60], Y[61], Y[2], Y[67])
+            low = K.lowest_point(self.Y)
             raise StepFailed(self.name, "fall",
                              f"body below fall_height={self.p.fall_height} m (lowest hip/COM/waist at "
                              f"{low:.4g} m) at t={(self.n + 1) * self.step_size:.4f} s")
@@ -339,7 +343,7 @@ class BodyUnit(Unit):
     # ---- extras for tests and diagnostics -------------------------------
     def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qt) copies of the current generalized coordinates/velocities."""
-        return self.Y[0:NQ].copy(), self.Y[NQ:2 * NQ].copy()
+        return self.Y[K.Y_Q:K.Y_Q + NQ].copy(), self.Y[K.Y_QT:K.Y_QT + NQ].copy()
 
     def energy(self) -> float:
         """Kinetic + gravitational + PD/waist spring energy (contact excluded); conservative

@@ -1,2 +1,8 @@
-"""Co-simulation of a body (Exudyn) and a controller (FMI 2.0 FMU) for the Aoi et al. (2011) quadruped."""
+"""cosim: a generic co-simulation core.
+
+Units (cosim.unit: FMUs through fmpy, or Python units), systems of connected units and their
+validation, a fixed-step master with observers, manipulators and stoppers, typed run
+configurations, run identity, Parquet results, and execution of many runs in child processes
+or on Dask. It knows nothing of any application; see docs/architecture.md.
+"""
 __version__ = "0.1.0"

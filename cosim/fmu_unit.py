@@ -1,18 +1,17 @@
 """FmuUnit: any FMI 2.0 co-simulation FMU as a :class:`cosim.unit.Unit`.
 
 fmpy is the thin layer that mirrors the C API; this module is the friendly
-layer above it. Set-up calls go through fmpy (which raises on any status worse
-than warning) and are re-raised as :class:`UnitError` naming the call and the
-FMU's own log lines. The per-step hot path calls the raw ctypes functions that
-fmpy loaded, with argument arrays prebuilt once, and checks the status inline.
+layer above it. Set-up calls go through fmpy's checked methods (which raise on
+any status worse than warning) and are re-raised as :class:`UnitError` naming
+the call and the FMU's own log lines. The per-step hot path calls the FMU's
+``fmi2DoStep``/``fmi2Get*``/``fmi2Set*`` through ctypes prototypes bound to the
+shared library fmpy loaded (its public ``dll``), with argument arrays prebuilt
+once, and checks the status inline. Tested with fmpy 0.3.
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import tempfile
 import zipfile
 import zlib
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .fmu_cache import extract_once, sha256_file
 from .unit import (Causality, Getter, Setter, StepFailed, Unit, UnitError, UnitState, Variability,
                    Variable, VarType)
 
@@ -31,44 +31,8 @@ class FmuLoadError(UnitError):
     """The file is missing, not an FMU, or not an FMI 2.0 co-simulation FMU."""
 
 
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 class FmuProcessConflict(FmuLoadError):
     """This FMU cannot share the process with an FMU loaded before (see ``check_python_module``)."""
-
-
-_EXTRACTED: dict[str, Path] = {}
-
-
-def extract_once(path: Path, digest: str, unit_name: str = "fmu") -> Path:
-    """Extract an FMU once per process and content hash (workers reuse it across runs).
-
-    A damaged archive raises FmuLoadError naming the file and leaves no partial folder behind."""
-    if digest in _EXTRACTED and _EXTRACTED[digest].is_dir():
-        return _EXTRACTED[digest]
-    root = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
-    root.mkdir(parents=True, exist_ok=True)
-    target = root / digest[:24]
-    if not (target / "modelDescription.xml").is_file():
-        tmp = Path(tempfile.mkdtemp(dir=root, prefix=".x-"))
-        try:
-            with zipfile.ZipFile(path) as z:
-                z.extractall(tmp)
-        except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as e:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise FmuLoadError(unit_name, "load", f"{path}: damaged FMU archive ({type(e).__name__}: {e})") from None
-        try:
-            os.replace(tmp, target)  # atomic: another process may race us
-        except OSError:
-            shutil.rmtree(tmp, ignore_errors=True)
-    _EXTRACTED[digest] = target
-    return target
 
 
 #: pythonfmu script module name -> sha256 of the FMU that imported it into this process
@@ -148,6 +112,25 @@ def variables_from_description(md) -> dict[str, Variable]:
     return out
 
 
+_STARTS: dict[tuple[str, str], tuple] = {}
+
+
+def fmu_identity(path: Path, parameters: dict, sha: str | None = None) -> dict:
+    """An FMU's identity (cosim.identity): its sha256 and every parameter's value (its start values,
+    overridden by ``parameters``); read from the model description, without loading the binary."""
+    sha = sha or sha256_file(path)
+    key = (str(path), sha)
+    if key not in _STARTS:
+        md = read_fmu_description(path)
+        vs = variables_from_description(md)
+        _STARTS[key] = (tuple(sorted((n, v.start) for n, v in vs.items() if v.causality is Causality.PARAMETER)),
+                        md.guid, md.modelName)
+    starts, guid, model = _STARTS[key]
+    values = dict(starts)
+    values.update(parameters)
+    return {"kind": "fmu", "sha256": sha, "guid": guid, "model_name": model, "parameters": values}
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU, loaded through fmpy."""
 
@@ -193,6 +176,7 @@ class FmuUnit(Unit):
             pass
         self._call("instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on))
         self._instantiated = True
+        self._bind_raw(self._fmu.dll)
         if py_module is not None:
             _PY_MODULES[py_module] = self.sha256
         # Let the FMU's warnings and errors reach the log (and so a failed run's reason): enable the
@@ -201,16 +185,31 @@ class FmuUnit(Unit):
                 and not c.name.lower().endswith(("ok", "pending"))]
         if cats and not logging_on:
             self._call("fmi2SetDebugLogging", lambda: self._fmu.setDebugLogging(True, cats))
-        f = self._fmu._functions
         self._c = self._fmu.component
-        self._do_step = f["fmi2DoStep"]
-        self._raw = {VarType.REAL: (f["fmi2GetReal"], f["fmi2SetReal"], ctypes.c_double),
-                     VarType.BOOLEAN: (f["fmi2GetBoolean"], f["fmi2SetBoolean"], ctypes.c_int),
-                     VarType.INTEGER: (f["fmi2GetInteger"], f["fmi2SetInteger"], ctypes.c_int)}
 
     @property
     def variables(self) -> Mapping[str, Variable]:
         return self._vars
+
+    def identity(self) -> dict:
+        params = {n: self.get(n) for n, v in self._vars.items() if v.causality is Causality.PARAMETER}
+        return fmu_identity(self.path, params, self.sha256)
+
+    def _bind_raw(self, dll) -> None:
+        """ctypes prototypes of the hot-path functions, bound to the FMU's shared library (fmpy's own
+        function objects are left untouched)."""
+        c_int, c_void_p, c_double, c_size_t = ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_size_t
+        vr_p = ctypes.POINTER(ctypes.c_uint)
+
+        def bind(name, *argtypes):
+            return ctypes.CFUNCTYPE(c_int, *argtypes)((name, dll))
+        self._do_step = bind("fmi2DoStep", c_void_p, c_double, c_double, c_int)
+        self._raw = {}
+        for t, suffix, ctype in ((VarType.REAL, "Real", c_double), (VarType.BOOLEAN, "Boolean", c_int),
+                                 (VarType.INTEGER, "Integer", c_int)):
+            ptr = ctypes.POINTER(ctype)
+            self._raw[t] = (bind(f"fmi2Get{suffix}", c_void_p, vr_p, c_size_t, ptr),
+                            bind(f"fmi2Set{suffix}", c_void_p, vr_p, c_size_t, ptr), ctype)
 
     def _call(self, call: str, fn):
         n0 = len(self.log)

@@ -13,19 +13,35 @@ Delay semantics (h = macro step, units in the system's order, e.g. body then con
 The loop allocates no numpy arrays: every exchange goes through buffers bound
 once in :meth:`Master.initialize`; where a source's outputs map one-to-one onto
 a destination's inputs the getter writes straight into the setter's buffer.
+
+Three roles watch a run (libcosim's observer/manipulator split):
+
+* an :class:`Observer` only reads, through a :class:`RunView` (time, variable
+  descriptions, getters of outputs and parameters, the master's published
+  buffers, the annotations manipulators made);
+* a :class:`Manipulator` also writes, through a :class:`ManipulatorView`:
+  tunable parameters between steps, and annotations (e.g. the current value
+  of a swept quantity) that observers record;
+* a :class:`Stopper` may end the run: its ``check`` returns a :class:`StopRun`
+  (a fall, a timeout) or None.
+
+Per macro step: each unit's setters, step and getters (in the scheme's
+order), n -> n + 1, then the observers' step hooks; every ``period`` steps,
+the manipulators, observers and stoppers with that period, in that order.
 """
 from __future__ import annotations
 
 import enum
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from types import MappingProxyType
+from typing import Callable, Mapping, Sequence
 
 import numba
 import numpy as np
 
 from .system import System
-from .unit import StepFailed, Unit, UnitError, VarType
+from .unit import StepFailed, Unit, UnitError, Variable, VarType
 
 
 class Scheme(str, enum.Enum):
@@ -59,18 +75,90 @@ class RunResult:
         return self.steps * self.step_size_s
 
 
-class Observer:
-    """Watches a run. ``period`` > 0: ``on_period`` is called every ``period`` steps (after the step).
+class RunView:
+    """What an observer may see of a running master: it reads, it never changes the run."""
 
-    ``step_hook()`` returns a zero-argument callable run after every macro step, or None; keep it cheap.
-    """
+    def __init__(self, master: "Master"):
+        self._m = master
+        self.annotations: Mapping[str, float] = MappingProxyType(master._annotations)
+
+    @property
+    def n(self) -> int:
+        """Macro steps completed (t = n h)."""
+        return self._m.n
+
+    @property
+    def h(self) -> float:
+        return self._m.h
+
+    @property
+    def time(self) -> float:
+        return self._m.n * self._m.h
+
+    @property
+    def unit_names(self) -> list[str]:
+        return list(self._m.system.units)
+
+    def variables(self, unit: str) -> Mapping[str, Variable]:
+        return self._m.units[unit].variables
+
+    def getter(self, unit: str, names: Sequence[str]) -> tuple[Callable[[], None], np.ndarray]:
+        """A bound getter (zero-argument callable) of outputs or parameters, and the buffer it fills."""
+        return self._m.units[unit].make_getter(names)
+
+    def get(self, unit: str, name: str):
+        return self._m.units[unit].get(name)
+
+    def published(self, unit: str, names: Sequence[str]) -> np.ndarray | None:
+        """The buffer the master refreshes after every step with exactly these outputs, if any
+        (read it instead of binding a getter of your own: no extra call per step)."""
+        return self._m.published(unit, names)
+
+
+class ManipulatorView(RunView):
+    """A manipulator's view: it may also change tunable parameters and annotate the run."""
+
+    def set_parameters(self, unit: str, values: Mapping[str, float]) -> None:
+        self._m.units[unit].set_parameters(values)
+
+    def annotate(self, key: str, value: float) -> None:
+        self._m._annotations[key] = float(value)
+
+
+class Observer:
+    """Watches a run through a read-only :class:`RunView`. ``period`` > 0: ``on_period`` is called every
+    ``period`` steps. ``step_hook(view)`` returns a zero-argument callable run after every macro step,
+    or None; keep it cheap."""
 
     period: int = 0
 
-    def on_start(self, master: "Master") -> None: ...
-    def step_hook(self, master: "Master") -> Callable[[], None] | None: return None
-    def on_period(self, master: "Master") -> None: ...
-    def on_end(self, master: "Master", result: RunResult) -> None: ...
+    def next_step(self, n: int) -> int | None:
+        """The next step after ``n`` at which ``on_period`` runs (default: multiples of ``period``)."""
+        return (n // self.period + 1) * self.period if self.period > 0 else None
+
+    def on_start(self, view: RunView) -> None: ...
+    def step_hook(self, view: RunView) -> Callable[[], None] | None: return None
+    def on_period(self, view: RunView) -> None: ...
+    def on_end(self, view: RunView, result: RunResult) -> None: ...
+
+    def tables(self) -> dict:
+        """Result tables this observer produced (name -> pandas DataFrame), e.g. {'events': ...}."""
+        return {}
+
+    def columns(self) -> dict:
+        """Scalars for the run's row (runs.parquet), e.g. a distance travelled."""
+        return {}
+
+
+class Manipulator(Observer):
+    """Changes the run between steps, through a :class:`ManipulatorView` (parameter schedules, clamps)."""
+
+
+class Stopper(Observer):
+    """May end the run: ``check(view)`` is called every ``period`` steps (after the step)."""
+
+    def check(self, view: RunView) -> StopRun | None:
+        return None
 
 
 _CONVERT = {
@@ -80,6 +168,11 @@ _CONVERT = {
     "int_to_bool": lambda src, dst: np.copyto(dst, src != 0, casting="unsafe"),
     "real_to_bool": lambda src, dst: np.copyto(dst, src > 0.5, casting="unsafe"),
 }
+
+
+def _after(k: int | None, n: int) -> int | None:
+    """An observer's next call, only if it lies ahead (a step in the past is never)."""
+    return k if k is not None and k > n else None
 
 
 @numba.njit(cache=True)
@@ -98,7 +191,7 @@ def _finite_check(unit: str, names: Sequence[str], buf: np.ndarray, master: "Mas
     def check() -> None:
         k = first_nonfinite(buf)
         if k >= 0:
-            t = (master.n + 1) * master.h if master._ready else 0.0
+            t = (master.n + 1) * master.h if master._ready else master.n * master.h
             raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {t:.4f} s "
                                           f"(a non-finite value delivered to another unit)")
     return check
@@ -122,6 +215,7 @@ class Master:
         self.observers = list(observers)
         self.n = 0
         self._ready = False
+        self._annotations: dict[str, float] = {}
 
     @property
     def time(self) -> float:
@@ -224,30 +318,44 @@ class Master:
         return ops
 
     # ---- running ---------------------------------------------------------
+    def _views(self) -> tuple[RunView, ManipulatorView]:
+        return RunView(self), ManipulatorView(self)
+
     def run(self, n_steps: int) -> RunResult:
-        """Advance ``n_steps`` macro steps (or until an observer stops or a unit fails)."""
+        """Advance ``n_steps`` macro steps (or until a stopper stops or a unit fails)."""
         if not self._ready:
             self.initialize()
+        view, mview = self._views()
+        views = [mview if isinstance(ob, Manipulator) else view for ob in self.observers]
         status, reason = RunStatus.OK, "completed"
         end = self.n + int(n_steps)
         t0 = time.perf_counter()
         try:
             ops = self._ops()
-            for ob in self.observers:
-                ob.on_start(self)
-            ops += [h for h in (ob.step_hook(self) for ob in self.observers) if h is not None]
-            periodic = [ob for ob in self.observers if ob.period > 0]
+            for ob, v in zip(self.observers, views):
+                ob.on_start(v)
+            hooks = [h for h in (ob.step_hook(v) for ob, v in zip(self.observers, views)) if h is not None]
+            # at the same step: manipulators, then observers, then stoppers
+            order = {Manipulator: 0, Stopper: 2}
+            timed = sorted(((ob, v) for ob, v in zip(self.observers, views)),
+                           key=lambda p: next((k for c, k in order.items() if isinstance(p[0], c)), 1))
+            nxt = [_after(ob.next_step(self.n), self.n) for ob, _ in timed]
             while self.n < end:
-                stop = end
-                for ob in periodic:
-                    stop = min(stop, (self.n // ob.period + 1) * ob.period)
+                stop = min([end] + [k for k in nxt if k is not None])
                 while self.n < stop:
                     for op in ops:
                         op()
                     self.n += 1
-                for ob in periodic:
-                    if self.n % ob.period == 0:
-                        ob.on_period(self)
+                    for hook in hooks:
+                        hook()
+                for i, (ob, v) in enumerate(timed):
+                    if nxt[i] == self.n:
+                        ob.on_period(v)
+                        if isinstance(ob, Stopper):
+                            halt = ob.check(v)
+                            if halt is not None:
+                                raise halt
+                        nxt[i] = _after(ob.next_step(self.n), self.n)
         except StopRun as e:
             status, reason = e.status, e.reason
             self.n = min(u.n for u in self.units.values())
@@ -261,8 +369,8 @@ class Master:
             status, reason = RunStatus.FAILED, f"error: {type(e).__name__}: {e}"
             self.n = min(u.n for u in self.units.values())
         result = RunResult(status, reason, self.n, time.perf_counter() - t0, self.h)
-        for ob in self.observers:
-            ob.on_end(self, result)
+        for ob, v in zip(self.observers, views):
+            ob.on_end(v, result)
         return result
 
     def terminate(self) -> None:

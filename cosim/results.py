@@ -4,11 +4,10 @@ Layout of an output folder::
 
     manifest.json                 the study, its resolved runs with their identities, versions, git commit
     .lock                         held (flock) by the cosim process writing this folder; holds its pid
-    parts/<run_id>/events.parquet one row per landing
-    parts/<run_id>/timeseries.parquet (when recorded)
+    parts/<run_id>/<table>.parquet  the tables the run's observers produced (e.g. events, timeseries)
     parts/<run_id>/run.parquet    one row; written last. It records the row count and sha256 of
                                   every other part of the run, so a deleted or damaged part is noticed
-    runs.parquet, events.parquet, timeseries.parquet   merged views of the manifest's runs (merge())
+    runs.parquet, <table>.parquet merged views of the manifest's runs (merge())
 
 Every file is written to a temporary name and renamed, so a killed process leaves either a
 complete part or none. A run is complete only when its run.parquet reads and every part it
@@ -33,8 +32,6 @@ from pathlib import Path
 
 import pandas as pd
 
-TABLES = ("runs", "events", "timeseries")
-PART_TABLES = ("events", "timeseries")
 MANIFEST = "manifest.json"
 
 #: Failure reasons that say nothing about the run itself (wall clock, a dead process, a task that
@@ -82,25 +79,20 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def encode_run(run_id: str, run_row: dict, events: pd.DataFrame, timeseries: pd.DataFrame | None
-               ) -> dict[str, bytes]:
+def encode_run(run_id: str, run_row: dict, tables: dict[str, pd.DataFrame]) -> dict[str, bytes]:
     """The Parquet parts of one run as bytes (encoded where the run ran, written by the client).
 
-    The run row gains ``part_<table>_rows`` and ``part_<table>_sha256`` for each part, so that
-    completeness can be checked against it later."""
-    events = events.copy()
-    events.insert(0, "run_id", run_id)
-    files = {"events.parquet": parquet_bytes(events)}
-    rows = {"events": len(events)}
-    if timeseries is not None:
-        ts = timeseries.copy()
-        ts.insert(0, "run_id", run_id)
-        files["timeseries.parquet"] = parquet_bytes(ts)
-        rows["timeseries"] = len(ts)
-    row = dict(run_row)
-    for t in PART_TABLES:
-        row[f"part_{t}_rows"] = rows.get(t, -1)
-        row[f"part_{t}_sha256"] = sha256_bytes(files[f"{t}.parquet"]) if t in rows else ""
+    Each table becomes ``<name>.parquet`` with a leading run_id column; the run row gains
+    ``part_<name>_rows`` and ``part_<name>_sha256`` for each, so that completeness can be checked
+    against it later (``parts`` lists the names)."""
+    files, row = {}, dict(run_row)
+    for name in sorted(tables):
+        df = tables[name].copy()
+        df.insert(0, "run_id", run_id)
+        files[f"{name}.parquet"] = data = parquet_bytes(df)
+        row[f"part_{name}_rows"] = len(df)
+        row[f"part_{name}_sha256"] = sha256_bytes(data)
+    row["parts"] = ",".join(sorted(tables))
     files["run.parquet"] = parquet_bytes(pd.DataFrame([row]))
     return files
 
@@ -128,16 +120,13 @@ class ResultStore:
             row = pd.read_parquet(rp).iloc[0].to_dict()
         except Exception as e:  # a damaged part is an incomplete run, never a crash
             return None, f"run.parquet unreadable ({type(e).__name__})"
-        for t in PART_TABLES:
-            want = row.get(f"part_{t}_sha256")
-            if want is None:
-                return None, "written by an older cosim (no part checksums)"
+        if "parts" not in row:
+            return None, "written by an older cosim (no part checksums)"
+        for t in filter(None, str(row["parts"]).split(",")):
             p = d / f"{t}.parquet"
-            if not want:
-                continue
             if not p.is_file():
                 return None, f"{t}.parquet missing"
-            if sha256_bytes(p.read_bytes()) != want:
+            if sha256_bytes(p.read_bytes()) != row.get(f"part_{t}_sha256"):
                 return None, f"{t}.parquet does not match the checksum in run.parquet"
         return row, ""
 
@@ -164,17 +153,17 @@ class ResultStore:
         """Write a run's encoded parts; run.parquet last, so its presence marks completion."""
         d = self.part(run_id)
         (d / "run.parquet").unlink(missing_ok=True)  # an old, incomplete run must not look complete
+        if d.is_dir():  # parts of an earlier attempt that this attempt does not write
+            for old in d.glob("*.parquet"):
+                if old.name not in files:
+                    old.unlink()
         for name in sorted(files):
             if name != "run.parquet":
                 _atomic_write_bytes(d / name, files[name])
-        for t in PART_TABLES:  # a part of an earlier attempt that this attempt did not write
-            if f"{t}.parquet" not in files:
-                (d / f"{t}.parquet").unlink(missing_ok=True)
         _atomic_write_bytes(d / "run.parquet", files["run.parquet"])
 
-    def write_run(self, run_id: str, run_row: dict, events: pd.DataFrame,
-                  timeseries: pd.DataFrame | None) -> None:
-        self.write_encoded(run_id, encode_run(run_id, run_row, events, timeseries))
+    def write_run(self, run_id: str, run_row: dict, tables: dict[str, pd.DataFrame]) -> None:
+        self.write_encoded(run_id, encode_run(run_id, run_row, tables))
 
     # ---- reading ----------------------------------------------------------------------
     def manifest(self) -> dict:
@@ -206,8 +195,18 @@ class ResultStore:
         frames = [f for f in frames if len(f.columns)]
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
+    def table_names(self, run_ids: list[str] | None = None) -> list[str]:
+        """'runs' plus every part table that some complete run wrote."""
+        names: set[str] = set()
+        for r in (run_ids if run_ids is not None else self.run_ids()):
+            row = self.run_row(r)
+            if row is not None:
+                names |= set(filter(None, str(row.get("parts", "")).split(",")))
+        return ["runs"] + sorted(names)
+
     def merge(self, run_ids: list[str] | None = None) -> None:
-        for t in TABLES:
+        """Merged views of the runs (study order): runs.parquet and one file per part table."""
+        for t in self.table_names(run_ids):
             df = self.read(t, run_ids)
             target = self.dir / f"{t}.parquet"
             if len(df.columns):

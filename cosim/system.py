@@ -24,6 +24,13 @@ class Connection:
     dst: str
     convert: str | None = None
 
+    def to_dict(self) -> dict:
+        return {"src": self.src, "dst": self.dst, "convert": self.convert}
+
+    @classmethod
+    def from_dict(cls, d) -> "Connection":
+        return cls(d["src"], d["dst"], d.get("convert"))
+
     @property
     def src_unit(self) -> str:
         return self.src.split(".", 1)[0]
@@ -140,11 +147,3 @@ class System:
         p = self.problems(parameters, tunable)
         if p:
             raise ValidationError(p, self.source)
-
-
-def quadruped_connections(body: str = "body", controller: str = "controller") -> list[Connection]:
-    """The paper's closed loop: contact flags to the CPG, joint targets to the body."""
-    conns = [Connection(f"{body}.contact_{i}", f"{controller}.contact_{i}") for i in range(1, 5)]
-    conns += [Connection(f"{controller}.theta_ref_{i}_{j}", f"{body}.theta_ref_{i}_{j}")
-              for i in range(1, 5) for j in (1, 2)]
-    return conns

@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim import analysis
-from cosim.observers import _detect_landings
+from quadruped import analysis
+from quadruped.recorders import _detect_landings
 
 
 def synthetic_events(delta13_seq, period=0.4, beta=0.75, run_id="r"):

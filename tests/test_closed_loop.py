@@ -1,15 +1,13 @@
 """End to end: a short closed-loop study through the CLI code path, determinism, failure isolation."""
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from cosim import analysis
-from cosim.execution import run_study
-from cosim.study import load_study
+from quadruped.runs import run_study
+from quadruped.study import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -54,7 +52,11 @@ def test_short_closed_loop_walks_and_records(short_result):
     # every limb lands about once per stride (T = 0.4 s) after the first swing
     counts = ev.groupby("limb").size()
     assert set(counts.index) == {1, 2, 3, 4} and counts.min() >= 3
-    assert ((ev["delta_13"] >= 0) & (ev["delta_13"] < 2 * math.pi)).all()
+    # the left-right coupling of Eq. 9 (K12 = K34 = 10) holds Δ12 and Δ34 near π against the resets
+    for col in ("delta_12", "delta_34"):
+        assert (np.abs((ev[col] - math.pi + math.pi) % (2 * math.pi) - math.pi) < 0.3).all(), col
+    # and the trot start stays in the walk/trot band over these 2 s (no drift to pace)
+    assert ev["delta_13"].between(2.3, 3.6).all()
     # the phase-resetting CPG sets the landed limb's phase to φ_AEP = 2π(1 − β) = π/2 (Eq. 7)
     landed = ev.apply(lambda r: r[f"phase_{int(r['limb'])}"], axis=1)
     assert np.allclose(landed, math.pi / 2, atol=1e-9)
@@ -67,9 +69,12 @@ def test_manifest_records_study_and_fmu(short_result, cpg_fmu):
     import json
     from cosim.fmu_unit import sha256_file
     man = json.loads((short_result / "manifest.json").read_text())
-    assert man["fmu"]["sha256"] == sha256_file(cpg_fmu)
+    assert man["fmus"][sha256_file(cpg_fmu)]["unit"] == "controller"
     assert "duration_s = 2.0" in man["study_text"]
-    assert man["runs"][0]["config"]["controller"]["T_st"] == 0.3
+    units = {u["name"]: u for u in man["runs"][0]["config"]["units"]}
+    assert units["controller"]["parameters"]["T_st"] == 0.3
+    assert man["runs"][0]["identity"]["units"]["controller"]["sha256"] == sha256_file(cpg_fmu)
+    assert man["runs"][0]["identity"]["units"]["body"]["parameters"]["kappa_leg"] == 10.0  # a default
 
 
 def test_same_study_twice_gives_identical_parquet(short_study, short_result, tmp_path):

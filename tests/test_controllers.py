@@ -15,10 +15,10 @@ import pytest
 from fmu_edit import rewrite_md
 from fmpy.validation import validate_fmu
 
-from cosim.cli import main as cosim_main
-from cosim.contract import FAIL, OK, QUADRUPED_CONTROLLER, WARN, check_fmu, check_unit
+from quadruped.cli import main as cosim_main
+from quadruped.contract import FAIL, OK, QUADRUPED_CONTROLLER, WARN, check_fmu, check_unit
 from cosim.fmu_unit import FmuUnit
-from cpg_component.build import BUILTINS, build_builtin, is_stale
+from controllers.build import BUILTINS, build_builtin, is_stale
 
 TWO_PI = 2 * math.pi
 H = 1e-4
@@ -140,7 +140,7 @@ def test_cli_inspect_contract_exit_codes(fmus, tmp_path, capsys):
     out = capsys.readouterr().out
     assert re.search(r"T_st\s+Real parameter \[s\]\s+missing\s+FAIL", out), out
     # the installed entry point gives the same exit code
-    r = subprocess.run([sys.executable, "-m", "cosim.cli", "inspect", str(bad), "--contract",
+    r = subprocess.run([sys.executable, "-m", "quadruped.cli", "inspect", str(bad), "--contract",
                         "quadruped-controller"], capture_output=True, text=True)
     assert r.returncode == 4 and "does NOT conform" in r.stdout
 

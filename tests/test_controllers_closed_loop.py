@@ -10,11 +10,35 @@ import math
 import numpy as np
 import pytest
 
-from cosim.cli import main as cosim_main
-from cosim.compare_controllers import circ_dist, study_toml, summarize
-from cosim.execution import run_study
-from cosim.study import load_study
-from cpg_component.build import build_builtin
+import tomli_w
+
+from controllers.build import build_builtin
+from quadruped.analysis import circ_diff, circ_mean
+from quadruped.cli import main as cosim_main
+from quadruped.runs import run_study
+from quadruped.study import load_study
+
+
+def study_toml(fmu, f: float, delta0: float, duration: float, ramp_time: float = 1.0, extra: dict | None = None,
+               name: str = "compare") -> str:
+    """A single run: T_sw = 0.1 s, T_st = 0.3 s, D = 5.6 cm, waist f (Eq. 8) and initial Delta_13 (rad)."""
+    return tomli_w.dumps({
+        "study": {"name": name, "kind": "single", "duration_s": float(duration)},
+        "controller": {"fmu": str(fmu), "parameters": {"T_sw": 0.1, "T_st": 0.3, "D": 0.056,
+                                                       "ramp_time": float(ramp_time), **(extra or {})}},
+        "body": {"parameters": {"f": float(f)}}, "initial": {"delta_13": float(delta0)},
+        "record": {"every_steps": 100}})
+
+
+def circ_dist(a: float, b: float) -> float:
+    """|a - b| on the circle, in [0, pi]."""
+    return abs(float(circ_diff(a, b)))
+
+
+def delta13_end(events, t_end: float, last_s: float) -> float:
+    """Circular mean of Delta_13 at limb-1 landings over the last ``last_s`` seconds."""
+    ev = events[(events["limb"] == 1) & (events["t"] >= t_end - last_s)]
+    return circ_mean(ev["delta_13"])
 
 DELTA0 = 2.6           # rad, initial Delta_13 (between the trot and pace basins)
 DURATION = 4.0         # s
@@ -34,7 +58,7 @@ def results(tmp_path_factory):
         store = run_study(load_study(p), d / f"out-{c}-{f}", progress=False)
         ev, runs = store.read("events"), store.read("runs")
         assert runs.loc[0, "status"] == "ok", (c, f, runs.loc[0, "reason"])
-        out[(c, f)] = (ev, runs, summarize(ev, runs, last_s=1.5))
+        out[(c, f)] = (ev, runs, {"delta13_end": delta13_end(ev, DURATION, 1.5)})
     return out
 
 
@@ -103,9 +127,9 @@ def test_quick_fig5_study_runs_with_each_controller(controller, tmp_path):
     without resetting, Δ13 is set by the coupling (or the initial state), not by f."""
     import math
     from pathlib import Path
-    from cosim.analysis import circ_diff
-    from cosim.execution import run_study
-    from cosim.study import load_study
+    from quadruped.analysis import circ_diff
+    from quadruped.runs import run_study
+    from quadruped.study import load_study
     src = Path(__file__).resolve().parent.parent / "studies" / "fig5_waist_stiffness.toml"
     text = src.read_text()
     assert 'fmu = "builtin:PhaseResetCPG"' in text

@@ -5,7 +5,6 @@ import os
 import pathlib
 import re
 import subprocess
-import time
 import zipfile
 import xml.etree.ElementTree as ET
 
@@ -15,10 +14,10 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from cpg_component import variables as V
-from cpg_component.build import build_fmu, fmu_is_stale
-from cpg_component.fmu_driver import CPGFmu
-from cpg_component.twin import PhaseResetCPGTwin
+from controllers import variables as V
+from controllers.build import build_fmu, fmu_is_stale
+from fmu_driver import CPGFmu
+from controllers.twin import PhaseResetCPGTwin
 
 H = 1e-4
 
@@ -73,10 +72,9 @@ def test_sources_rebuild_as_a_source_fmu(cpg_fmu, tmp_path):
     assert not any(s.startswith("cpg_") for s in exported)  # model internals stay hidden
 
 
-def test_build_is_fast_and_staleness_is_detected(tmp_path):
-    t0 = time.perf_counter()
+def test_build_and_staleness_is_detected(tmp_path):
+    # (the build's speed is measured in bench/bench_cpg.py, not asserted here)
     fmu = build_fmu(tmp_path, "PhaseResetCPG")
-    assert time.perf_counter() - t0 < 5.0
     assert fmu == tmp_path / "PhaseResetCPG.fmu" and fmu.is_file()
     assert not fmu_is_stale(fmu)
     mtime = fmu.stat().st_mtime
@@ -213,3 +211,13 @@ def test_landing_events_are_logged_with_debug_logging(cpg):
         cpg.step([n > 700, False, False, False])
     assert cpg.get("landings_1") == 1
     assert [m for s, cat, m in cpg.log if cat == "logEvents" and "limb 1 landed" in m]
+
+
+def test_debug_logging_honours_the_categories_asked_for(cpg):
+    """Enabling only the status categories (as cosim's FmuUnit does) logs no per-landing events."""
+    cpg.fmu.setDebugLogging(True, ["logStatusError", "logStatusWarning"])
+    cpg.init(phi0_1=2 * math.pi - 0.02, phi0_2=math.pi - 0.02, phi0_3=1.0, phi0_4=1.0 + math.pi)
+    for n in range(800):
+        cpg.step([n > 700, False, False, False])
+    assert cpg.get("landings_1") == 1
+    assert not [m for s, cat, m in cpg.log if cat == "logEvents"]

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from cpg_component.fmu_driver import CPGFmu
+from fmu_driver import CPGFmu
 
 H = 1e-4
 PHI_AEP = 2 * math.pi * (1 - 0.3 / 0.4)  # defaults T_sw = 0.1 s, T_st = 0.3 s

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from cpg_component.fmu_driver import CPGFmu
-from cpg_component.twin import PhaseResetCPGTwin
+from fmu_driver import CPGFmu
+from controllers.twin import PhaseResetCPGTwin
 
 H = 1e-4
 NO_CONTACT = [False] * 4

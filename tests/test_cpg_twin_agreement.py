@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from cpg_component.fmu_driver import CPGFmu
-from cpg_component.scenarios import virtual_ground_contacts
-from cpg_component.twin import PhaseResetCPGTwin
+from fmu_driver import CPGFmu
+from scenarios import virtual_ground_contacts
+from controllers.twin import PhaseResetCPGTwin
 
 H = 1e-4
 

@@ -9,8 +9,9 @@ import pytest
 from fmu_edit import rewrite_md
 
 from cosim.fmu_unit import FmuLoadError, FmuUnit
-from cosim.system import System, quadruped_connections
-from cosim.mock import MockUnit
+from cosim.system import System
+from quadruped.study import quadruped_connections
+from mock import MockUnit
 from cosim.unit import StepFailed, UnitError, UnitStateError, VarType
 
 
@@ -61,15 +62,22 @@ def test_raw_getters_and_setters_match_fmpy(cpg_fmu):
     u.set_parameters({"phi0_1": 1.0, "phi0_2": 1.0 + math.pi, "phi0_3": 4.0, "phi0_4": 4.0 - math.pi})
     u.initialize(1e-4)
     get_ph, ph = u.make_getter([f"phase_{i}" for i in range(1, 5)])
+    get_l, land = u.make_getter([f"landings_{i}" for i in range(1, 5)])
     set_c, c = u.make_setter([f"contact_{i}" for i in range(1, 5)])
     assert c.dtype == np.int32 and ph.dtype == np.float64
-    for _ in range(100):
+    contact_vrs = [u.variable(f"contact_{i}").vr for i in range(1, 5)]
+    for k in range(3000):
+        # limb 1 touches down at k = 2000 (its phase is past the arm point then), limb 3 never
+        c[:] = [int(k >= 2000), 0, 0, int(k % 7 == 0)]
         set_c()
+        assert u._fmu.getBoolean(contact_vrs) == [bool(x) for x in c]  # what the raw setter sent arrived
         u.step()
     get_ph()
+    get_l()
     vrs = [u.variable(f"phase_{i}").vr for i in range(1, 5)]
     assert np.array_equal(ph, np.array(u._fmu.getReal(vrs)))
-    assert u.n == 100 and abs(u.time - 0.01) < 1e-15
+    assert land[0] == 1 and land[2] == 0  # the nonzero contacts took effect: one reset of limb 1
+    assert u.n == 3000 and abs(u.time - 0.3) < 1e-15
     u.terminate()
 
 

@@ -21,7 +21,7 @@ import pandas as pd
 import pytest
 
 import faulty_fmus
-from cosim.cli import main as cosim_main
+from quadruped.cli import main as cosim_main
 from cosim.results import FolderLock, ResultStore
 
 SHORT = """
@@ -70,7 +70,7 @@ def no_traceback(err: str) -> None:
 
 
 def cli_proc(*args, timeout=300, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "quadruped.cli", *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, **kw)
 
 
@@ -113,7 +113,7 @@ def test_fmu_rebuilt_from_changed_c_is_a_changed_identity(done, tmp_path, capsys
     import shutil
     _, out = copy_done(done, tmp_path)
     fmu = tmp_path / "ctrl.fmu"
-    shutil.copy(json.loads((out / "manifest.json").read_text())["fmu"]["path"], fmu)
+    shutil.copy(next(iter(json.loads((out / "manifest.json").read_text())["fmus"].values()))["path"], fmu)
     p = grid(tmp_path, fmu, heights=(0.015, 0.016))
     shutil.rmtree(out)
     assert cli(capsys, "run", p, "--out", out, "--serial", "--no-progress")[0] == 0
@@ -135,17 +135,17 @@ def test_fmu_rebuilt_from_changed_c_is_a_changed_identity(done, tmp_path, capsys
 def test_changed_body_default_changes_the_run_id(cpg_fmu, monkeypatch, tmp_path):
     """A default that changes in the body's code changes the identity (defaults included)."""
     from body_exudyn.params import BodyParams
-    from cosim import runner
-    from cosim.study import load_study
-    s = load_study(study(tmp_path, cpg_fmu))
-    a = runner.assign_identities(s.runs(), cpg_fmu)[0]
+    from cosim import run
+    from quadruped.runs import batch
+    from quadruped.study import load_study
+    a = batch(load_study(study(tmp_path, cpg_fmu))).runs[0]
     defaults = list(BodyParams.__init__.__defaults__)
     fields = [f for f in BodyParams.__dataclass_fields__ if f != "joint"]
     defaults[fields.index("kappa_leg")] = 30.0
     monkeypatch.setattr(BodyParams.__init__, "__defaults__", tuple(defaults))
-    runner._body_identity.cache_clear()
-    b = runner.assign_identities(load_study(study(tmp_path, cpg_fmu)).runs(), cpg_fmu)[0]
-    runner._body_identity.cache_clear()
+    run._python_unit_identity.cache_clear()
+    b = batch(load_study(study(tmp_path, cpg_fmu))).runs[0]
+    run._python_unit_identity.cache_clear()
     assert a.run_id != b.run_id
     assert b.identity["units"]["body"]["parameters"]["kappa_leg"] == 30.0
     assert a.identity["units"]["body"]["parameters"]["kappa_leg"] == 10.0
@@ -168,7 +168,7 @@ def test_body_source_hash_follows_the_source(tmp_path):
 
 
 def test_builds_are_byte_reproducible(tmp_path):
-    from cpg_component.build import BUILTINS, build_builtin
+    from controllers.build import BUILTINS, build_builtin
     from cosim.fmu_unit import sha256_file
     for name in BUILTINS:
         a = build_builtin(name, tmp_path / "a")
@@ -267,7 +267,7 @@ def test_segfault_in_a_study_fails_only_its_run(tmp_path, capsys, faulty, mode):
 
 
 def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path, capsys, faulty, monkeypatch):
-    monkeypatch.setattr("cosim.execution.KILL_GRACE_S", 1.0)
+    monkeypatch.setattr("cosim.batch.KILL_GRACE_S", 1.0)
     p = study(tmp_path, faulty["hang"])
     t0 = time.time()
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress", "--timeout", "1")
@@ -289,7 +289,7 @@ def test_non_finite_outputs_fail_the_run_naming_unit_variable_and_time(tmp_path,
 
 
 def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):
-    from cpg_component.build import build_builtin
+    from controllers.build import build_builtin
     fmu = build_builtin("PyOpenLoopGait", tmp_path)
     p = study(tmp_path, fmu, ctrl="T_st = -0.3").read_text().replace("ramp_time = 0.1", "")
     (tmp_path / "p.toml").write_text(p)
@@ -301,7 +301,7 @@ def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):
 
 def _py_variant(tmp_path: Path, tag: str, t_st: float) -> Path:
     """PyOpenLoopGait built from a copy of its script (same file name, other default T_st)."""
-    from cpg_component.build import PY_CONTROLLER_SCRIPT, build_python_fmu
+    from controllers.build import PY_CONTROLLER_SCRIPT, build_python_fmu
     d = tmp_path / tag
     d.mkdir()
     script = d / PY_CONTROLLER_SCRIPT.name
@@ -340,7 +340,7 @@ def test_a_killed_dask_worker_loses_nothing(tmp_path, cpg_fmu, workers):
     worker, which gets the FMU again; every run is recorded, as in a serial run."""
     p = grid(tmp_path, cpg_fmu, heights=(0.015, 0.016, 0.017), dur=2.0)
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(p), "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out),
                              f"--workers={workers}", "--no-progress"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     killed = None
@@ -374,7 +374,7 @@ def test_a_killed_dask_worker_loses_nothing(tmp_path, cpg_fmu, workers):
 def test_interrupting_a_dask_study_leaves_a_clean_terminal(tmp_path, cpg_fmu, how):
     p = grid(tmp_path, cpg_fmu, heights=(0.015, 0.016, 0.017, 0.018), dur=3.0)
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(p), "--out", str(out), "--workers=2",
+    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), "--workers=2",
                              "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     t0 = time.time()

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim import hysteresis
+from quadruped import hysteresis
 
 TWO_PI = 2 * math.pi
 
@@ -78,9 +78,9 @@ def test_return_map_pairs_start_at_release():
 def test_transition_detection_on_real_closed_loop_data(tmp_path, cpg_fmu):
     """A staircase of the desired Δ*13 under a strong K13 coupling (Eq. 6) forces known jumps in the
     closed loop; the detector must find them between the right levels and nowhere else."""
-    from cosim.execution import run_study
-    from cosim.report import study_tables
-    from cosim.study import load_study
+    from quadruped.runs import run_study
+    from quadruped.report import study_tables
+    from quadruped.study import load_study
     p = tmp_path / "forced.toml"
     p.write_text(f"""
 [study]
@@ -106,7 +106,7 @@ timeseries = []
     store = run_study(load_study(p), tmp_path / "o", progress=False, serial=True)
     import json
     man = json.loads((tmp_path / "o" / "manifest.json").read_text())
-    levels = {r["run_id"]: r["config"]["levels"] for r in man["runs"]}
+    levels = {r["run_id"]: r["config"]["info"]["levels"] for r in man["runs"]}
     # resets still make Δ13 alternate by up to ±0.3 rad around the clamp at each RH landing
     lv = hysteresis.level_table(store.read("events"), store.read("runs"), levels, 1e-4, n_last=6, tol=0.35)
     assert lv[~lv["settle"]]["settled"].all(), lv

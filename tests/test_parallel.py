@@ -10,8 +10,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.execution import run_study
-from cosim.study import load_study
+from quadruped.runs import run_study
+from quadruped.study import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -98,7 +98,7 @@ def test_local_cluster_with_two_workers_matches_serial(cpg_fmu, tmp_path):
 def test_killed_client_resumes_without_losing_or_recomputing(cpg_fmu, tmp_path):
     p = grid_study(tmp_path, cpg_fmu, fs="[2.0, 2.3, 2.6, 2.9]", dur=1.5)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "cosim.cli", "run", str(p), "--out", str(out), "--serial", "--no-progress"]
+    cmd = [sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), "--serial", "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     parts = out / "parts"
     t0 = time.time()
@@ -117,7 +117,7 @@ def test_killed_client_resumes_without_losing_or_recomputing(cpg_fmu, tmp_path):
         assert (parts / rid / "run.parquet").stat().st_mtime_ns == mtime
     run_study(load_study(p), tmp_path / "fresh", progress=False, serial=True)
     identical(out, tmp_path / "fresh")
-    st = subprocess.run([sys.executable, "-m", "cosim.cli", "status", str(out)], capture_output=True, text=True)
+    st = subprocess.run([sys.executable, "-m", "quadruped.cli", "status", str(out)], capture_output=True, text=True)
     assert "4 done, 0 failed, 0 pending" in st.stdout
 
 

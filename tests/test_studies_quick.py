@@ -5,9 +5,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.execution import run_study
-from cosim.report import tables, write_report
-from cosim.study import load_study
+from quadruped.runs import run_study
+from quadruped.report import tables, write_report
+from quadruped.study import load_study
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
 
@@ -23,7 +23,8 @@ def test_quick_study_runs_and_reports(name, tmp_path):
     # per-landing diagnostics (issue 5) are in the events
     for col in ("landing_phase_error", "euler_1", "euler_2", "theta_w", "hip_1_z", "hip_3_z", "delta_13"):
         assert col in ev and ev[col].notna().all(), col
-    assert ev["landing_phase_error"].abs().max() < math.pi
+    # landings happen near the AEP (Eq. 7 resets from phi_land to phi_AEP): a small median error per limb
+    assert (ev.groupby("limb")["landing_phase_error"].apply(lambda x: x.abs().median()) < 0.4).all()
     t = tables(tmp_path)
     assert "paper_vs_ours" in t and len(t["paper_vs_ours"]) == 9
     if study.kind in ("ramp", "nested"):
@@ -38,8 +39,15 @@ def test_quick_study_runs_and_reports(name, tmp_path):
             assert (vals[-1] - vals[0]) * (1 if d == "up" else -1) > 0
     if study.kind == "return_map":
         assert "fixed_points" in t
-        pairs = tables(tmp_path)  # noqa: F841 - tables are reproducible
         r = runs.set_index("run_id")
         assert r["release_t"].notna().all()
+        from quadruped import hysteresis
+        pairs = hysteresis.return_map_pairs(ev, runs, "body.f")
+        first = pairs[pairs["n"] == 0].set_index("run_id")
+        # the clamp brought Δ13 near each target before the release, and each map starts there
+        assert len(first) == len(runs)
+        gap = (first["x"] - r.loc[first.index, "clamp_target_delta_13"]).abs()
+        assert (gap < 0.35).all(), gap
+        assert tables(tmp_path)["fixed_points"].equals(t["fixed_points"])  # the analysis is deterministic
     html = write_report(tmp_path).read_text()
     assert html.count("<img") >= 2 and "paper_vs_ours" in html

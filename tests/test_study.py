@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from cosim.study import StudyError, initial_phases, load_study
+from quadruped.study import StudyError, initial_phases, load_study
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -28,13 +28,14 @@ duration_s = 0.5
 
 
 def test_valid_study_expands_to_hashed_run(tmp_path):
+    from quadruped.runs import batch
     s = load_study(write(tmp_path, BASE))
-    runs = s.runs()
+    runs = batch(s).runs
     assert len(runs) == 1 and len(runs[0].run_id) == 16
-    assert runs[0].config["steps"] == 10000
-    assert runs[0].run_id == load_study(write(tmp_path, BASE, "t.toml")).runs()[0].run_id
-    q = load_study(write(tmp_path, BASE), quick=True).runs()[0]
-    assert q.config["steps"] == 5000 and q.run_id != runs[0].run_id
+    assert runs[0].config.steps == 10000
+    assert runs[0].run_id == batch(load_study(write(tmp_path, BASE, "t.toml"))).runs[0].run_id
+    q = batch(load_study(write(tmp_path, BASE), quick=True)).runs[0]
+    assert q.config.steps == 5000 and q.run_id != runs[0].run_id
 
 
 def test_initial_phases_give_the_requested_differences():
@@ -73,9 +74,9 @@ def test_quick_missing_is_an_error(tmp_path):
 
 def test_cli_bad_study_exits_nonzero_without_traceback(tmp_path):
     p = write(tmp_path, "[study]\nduration_s = -1\n")
-    r = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", str(p)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "quadruped.cli", "validate", str(p)], capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "study.duration_s" in r.stderr and str(p) in r.stderr
-    r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(tmp_path / "missing.toml")],
+    r = subprocess.run([sys.executable, "-m", "quadruped.cli", "run", str(tmp_path / "missing.toml")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "not found" in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,278 @@
+"""One run: build the units a RunConfig names, connect and validate them, step, collect results.
+
+Nothing here knows an application: units are built from their import path or FMU file,
+observers from their import path, and the results are whatever tables the observers produce
+(e.g. ``events`` from an application's recorder, ``timeseries`` from the generic recorder).
+
+Also the run's identity (cosim.identity): its configuration plus, for each unit, everything
+that determines its behaviour, hashed into the run id.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable, Sequence
+
+import pandas as pd
+
+from . import identity as ident
+from .config import RunConfig, UnitSpec
+from .fmu_cache import sha256_file
+from .fmu_unit import FmuProcessConflict, FmuUnit, fmu_identity
+from .master import Master, Observer, RunStatus
+from .observers import ParameterSchedule, ProgressEmitter, TimeseriesRecorder, WallClockLimit, resolve
+from .system import System, ValidationError
+from .unit import StepFailed, Unit, UnitError
+
+#: Modules of this package whose code decides a run's numbers: their source is part of every
+#: run's identity (the analysis of results is not).
+RESULT_MODULES = ("unit.py", "fmu_unit.py", "system.py", "master.py", "observers.py", "run.py", "config.py")
+
+
+@dataclass
+class RunOutput:
+    row: dict
+    tables: dict[str, pd.DataFrame]
+
+
+# ---------------------------------------------------------------- identity
+
+def orchestrator_identity() -> dict:
+    here = Path(__file__).resolve().parent
+    return {"version": ident.package_version("quadruped-cosim"),
+            "source": ident.source_hash(tuple(str(here / m) for m in RESULT_MODULES))}
+
+
+@lru_cache(maxsize=4096)
+def _python_unit_identity(type_path: str, name: str, params: str) -> str:
+    cls = resolve(type_path)
+    values = json.loads(params)
+    try:
+        unit = cls(name)
+        unit.set_parameters(values)
+        return ident.canonical_json(unit.identity())
+    except UnitError:  # the run will fail at set-up, naming the parameter; it still needs an identity
+        idn = cls(name).identity()
+        idn["parameters"].update(values)
+        return ident.canonical_json({**idn, "rejected": True})
+
+
+def unit_identity(spec: UnitSpec) -> dict:
+    """What about this unit determines its results: an FMU's sha256 and parameter values, or a Python
+    unit's own ``identity()`` (class, parameters with defaults, its code's version)."""
+    if spec.fmu:
+        return fmu_identity(Path(spec.fmu), dict(spec.parameters), spec.fmu_sha256 or None)
+    return json.loads(_python_unit_identity(spec.type, spec.name, json.dumps(dict(spec.parameters),
+                                                                             sort_keys=True)))
+
+
+def with_fmu_hashes(cfg: RunConfig) -> RunConfig:
+    return cfg.with_units(tuple(replace(u, fmu_sha256=u.fmu_sha256 or sha256_file(Path(u.fmu))) if u.fmu else u
+                                for u in cfg.units))
+
+
+def run_identity(cfg: RunConfig) -> dict:
+    """Everything that determines a run's result: its configuration (without file paths), every unit's
+    identity and the orchestrator's code."""
+    return {**ident.run_identity(cfg.identity_dict(), {u.name: unit_identity(u) for u in cfg.units}),
+            "orchestrator": orchestrator_identity()}
+
+
+def identify(cfg: RunConfig) -> tuple[RunConfig, dict, str]:
+    """(cfg with FMU hashes, identity, run id)."""
+    cfg = with_fmu_hashes(cfg)
+    idn = run_identity(cfg)
+    return cfg, idn, ident.run_id(idn)
+
+
+def identity_mismatch(cfg: RunConfig, identity: dict) -> str:
+    """The part of a run's identity that this process's code would not reproduce ('' if none)."""
+    if not identity:
+        return ""
+    if identity.get("orchestrator") != orchestrator_identity():
+        return "the orchestrator's code"
+    for spec in cfg.units:
+        if spec.fmu:
+            continue
+        want = identity.get("units", {}).get(spec.name, {})
+        have = unit_identity(spec)
+        for key in ("source", "version", "class") + tuple(k for k in have if k not in ("parameters", "kind")):
+            if want.get(key) != have.get(key):
+                return f"unit '{spec.name}': {key}"
+    return ""
+
+
+# ---------------------------------------------------------------- building
+
+def load_unit(spec: UnitSpec) -> Unit:
+    """The unit a spec names, with its parameters set (an FMU file, or a Unit class by import path)."""
+    if spec.fmu:
+        unit: Unit = FmuUnit(spec.fmu, spec.name)
+    else:
+        try:
+            cls = resolve(spec.type)
+        except ValueError as e:
+            raise UnitError(spec.name, "load", f"type {e}") from None
+        if not (isinstance(cls, type) and issubclass(cls, Unit)):
+            raise UnitError(spec.name, "load", f"type {spec.type!r} is not a cosim.unit.Unit subclass")
+        unit = cls(spec.name)
+    return unit
+
+
+def build_system(cfg: RunConfig, source: str = "") -> System:
+    """Units plus connections, validated against the run's parameters and schedule, parameters set."""
+    units: dict[str, Unit] = {}
+    try:
+        for spec in cfg.units:
+            units[spec.name] = load_unit(spec)
+        system = System(units, list(cfg.connections), source=source, order=list(cfg.order))
+        system.validate({u.name: dict(u.parameters) for u in cfg.units}, cfg.tunable())
+        for spec in cfg.units:
+            units[spec.name].set_parameters(dict(spec.parameters))
+    except BaseException:
+        for u in units.values():
+            u.terminate()
+        raise
+    return system
+
+
+def build_observers(cfg: RunConfig) -> list[Observer]:
+    obs: list[Observer] = []
+    if cfg.schedule or cfg.ramps:
+        obs.append(ParameterSchedule(cfg.schedule, cfg.ramps))
+    for o in cfg.observers:
+        cls = resolve(o.type)
+        obs.append(cls(**dict(o.options)))
+    if cfg.record.timeseries:
+        obs.append(TimeseriesRecorder(cfg.record.timeseries, cfg.record.every_steps, cfg.steps))
+    return obs
+
+
+def parameter_columns(cfg: RunConfig) -> dict:
+    """The resolved parameters (as 'unit.name') and the application's meta, as flat columns."""
+    out = {f"{u.name}.{k}": v for u in cfg.units for k, v in u.parameters.items()}
+    out.update(cfg.meta)
+    return out
+
+
+def _row(cfg: RunConfig, run_id: str, status: str, reason: str, steps: int, t_wall: float | None) -> dict:
+    row = {"run_id": run_id, "index": cfg.index, "study": cfg.study, "status": status, "reason": reason,
+           "steps": steps, "sim_time_s": steps * cfg.step_size_s,
+           "wall_time_s": float("nan") if t_wall is None else time.perf_counter() - t_wall}
+    row.update(parameter_columns(cfg))
+    return row
+
+
+def failed_output(cfg: RunConfig, run_id: str, reason: str) -> RunOutput:
+    """A run that could not produce results (crash, timeout, a dead worker), as a failed RunOutput."""
+    return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, reason, 0, None), {})
+
+
+def execute(cfg: RunConfig, run_id: str = "", source: str = "",
+            extra_observers: Sequence[Observer] = ()) -> RunOutput:
+    """Run one configuration to its end (or to failure); never raises for a failed run: a unit that
+    cannot be built or initialised is reported as a failed run.
+
+    In this process: a crash of native code inside the run takes the process with it. Studies call it
+    through :func:`child_task` in a child process instead."""
+    t_wall = time.perf_counter()
+    try:
+        system = build_system(cfg, source)
+        observers = build_observers(cfg) + list(extra_observers)
+    except FmuProcessConflict:
+        raise
+    except Exception as e:  # construction errors of one run must not stop the study
+        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, f"setup: {e}", 0, t_wall), {})
+    master = Master(system, cfg.step_size_s, cfg.scheme, observers)
+    try:
+        master.initialize()
+    except Exception as e:
+        master.terminate()
+        reason = f"{e.reason}: {e}" if isinstance(e, StepFailed) else f"initialize: {e}"
+        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, reason, 0, t_wall), {})
+    result = master.run(cfg.steps)
+    tables, columns = {}, {}
+    for ob in observers:
+        tables.update(ob.tables())
+        columns.update(ob.columns())
+    master.terminate()
+    row = _row(cfg, run_id, result.status.value, result.reason, result.steps, t_wall)
+    row.update(columns)
+    return RunOutput(row, tables)
+
+
+# ---------------------------------------------------------------- in a child process
+
+def child_task(cfg: RunConfig, run_id: str, identity: dict, source: str, timeout_s: float | None,
+               emit: Callable) -> dict:
+    """One run inside a cosim.child process: its Parquet parts, encoded where it ran."""
+    import os
+    import socket
+    from .child import NeedsFreshProcess
+    emit(("start", run_id, os.getpid(), socket.gethostname()))
+    mismatch = identity_mismatch(cfg, identity)
+    if mismatch:  # a remote worker with other code would compute another model under this run's id
+        return encoded(failed_output(cfg, run_id, f"identity-mismatch: {mismatch} on {socket.gethostname()} "
+                                                  f"differs from the client's; install the same version there"),
+                       run_id)
+    extra: list[Observer] = [ProgressEmitter(emit, run_id, cfg.steps)]
+    if timeout_s:
+        extra.append(WallClockLimit(timeout_s))
+    try:
+        out = execute(cfg, run_id, source=source, extra_observers=extra)
+    except FmuProcessConflict as e:
+        raise NeedsFreshProcess(str(e)) from None
+    return encoded(out, run_id)
+
+
+def encoded(out: RunOutput, run_id: str) -> dict:
+    from .results import encode_run
+    return {"status": out.row["status"], "reason": out.row["reason"],
+            "files": encode_run(run_id, out.row, out.tables)}
+
+
+def check_setups(cfgs: Sequence[RunConfig], source: str, emit=None) -> list[str]:
+    """Build, connect and initialise every distinct set-up; the problems found (each naming the unit,
+    the variable or parameter, and the study file), empty when all are valid."""
+    seen, problems = set(), []
+    for cfg in cfgs:
+        key = json.dumps([[u.to_dict() for u in cfg.units], sorted((k, sorted(v)) for k, v in cfg.tunable().items()),
+                          cfg.step_size_s, cfg.scheme, list(cfg.record.timeseries),
+                          [o.to_dict() for o in cfg.observers]], sort_keys=True, default=str)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            system = build_system(cfg, source)
+        except ValidationError as e:
+            problems += e.problems
+            continue
+        except FmuProcessConflict:
+            from .child import NeedsFreshProcess
+            raise NeedsFreshProcess("pythonfmu module conflict") from None
+        except Exception as e:
+            problems.append(f"run {cfg.index}: cannot set up the units: {e}")
+            continue
+        for i, full in enumerate(cfg.record.timeseries):
+            u, _, v = full.partition(".")
+            if u not in system.units:
+                problems.append(f"record.timeseries[{i}] = '{full}': no unit '{u}' (units: "
+                                f"{', '.join(system.units)}) (in {source})")
+            elif v not in system.units[u].variables:
+                problems.append(f"record.timeseries[{i}] = '{full}': unit '{u}' has no variable '{v}' (in {source})")
+        for o in cfg.observers:
+            try:
+                resolve(o.type)(**dict(o.options))
+            except (ValueError, TypeError) as e:
+                problems.append(f"observer {o.type}: {e} (in {source})")
+        m = Master(system, cfg.step_size_s, cfg.scheme)
+        try:
+            m.initialize()
+        except Exception as e:
+            problems.append(f"run {cfg.index}: initialisation failed: {e}")
+        finally:
+            m.terminate()
+    return list(dict.fromkeys(problems))

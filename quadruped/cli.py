@@ -1,0 +1,236 @@
+"""The `cosim` command line. Bad input exits non-zero with one clear message, never a traceback.
+
+Exit codes (README): 0 success (every run ok); 1 internal error (a bug: please report it);
+2 bad input or refused (a study, FMU, option or output folder, named in the message);
+3 the study completed but some runs failed (their reasons are in runs.parquet and `cosim status`);
+4 an FMU does not conform to the contract (`cosim inspect --contract`); 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_RUNS_FAILED, EXIT_NONCONFORMING, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
+
+
+class CliError(Exception):
+    pass
+
+
+def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
+    if out:
+        return Path(out)
+    return Path("results") / (study_path.stem + ("-quick" if quick else ""))
+
+
+def cmd_run(a) -> int:
+    from cosim.batch import check_options
+    from .runs import print_warnings, run_study_outcome, validate
+    from .study import load_study
+    check_options(a.workers, a.scheduler, a.timeout)
+    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    print_warnings(study)
+    out = _out_dir(Path(a.study), a.out, a.quick)
+    validate(study)
+    res = run_study_outcome(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
+                            scheduler=a.scheduler, timeout_s=a.timeout, force=a.force,
+                            retry_failed=a.retry_failed)
+    print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed"
+          + (f", {res.total - res.ok - res.failed} not complete" if res.ok + res.failed < res.total else ""))
+    for rid, why in list(res.reasons.items())[:5]:
+        print(f"  failed {rid}: {why[:160]}")
+    if a.report:
+        from .report import write_report
+        print(f"report: {write_report(out)}")
+    return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
+
+
+def cmd_validate(a) -> int:
+    from .runs import print_warnings, validate
+    from .study import load_study
+    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    print_warnings(study)
+    ids = validate(study)
+    units = ", ".join(f"{n} {u.fmu_path or u.type}" for n, u in study.system.units.items())
+    print(f"{a.study}: valid ({study.kind}, {len(ids)} run(s); {units})")
+    return EXIT_OK
+
+
+def cmd_inspect(a) -> int:
+    from cosim.fmu_unit import read_fmu_description, variables_from_description
+    if a.contract:  # conformance table; exit 0 only when the FMU conforms
+        from .contract import check_fmu
+        rep = check_fmu(a.fmu, a.contract)
+        print(rep.table())
+        return EXIT_OK if rep.ok else EXIT_NONCONFORMING
+    md = read_fmu_description(a.fmu)
+    vs = variables_from_description(md)
+    print(f"{a.fmu}: FMI {md.fmiVersion}, model '{md.modelName}', GUID {md.guid}")
+    print(f"  co-simulation: {'yes' if md.coSimulation else 'no'}; model exchange: "
+          f"{'yes' if md.modelExchange else 'no'}")
+    w = max((len(n) for n in vs), default=4)
+    print(f"  {'name':<{w}}  {'type':<7} {'causality':<19} {'variability':<11} {'unit':<8} start")
+    for v in sorted(vs.values(), key=lambda v: (v.causality.value, v.name)):
+        print(f"  {v.name:<{w}}  {v.type.value:<7} {v.causality.value:<19} {v.variability.value:<11} "
+              f"{v.unit:<8} {'' if v.start is None else v.start}")
+    return 0
+
+
+def cmd_fmu_build(a) -> int:
+    from controllers.build import BUILTINS, build_builtin, build_python_fmu
+    from .paths import fmus_dir
+    out = Path(a.out) if a.out else fmus_dir()
+    if a.pythonfmu:
+        if a.all:
+            raise CliError("fmu build: give --pythonfmu SCRIPT or --all, not both")
+        try:
+            print(build_python_fmu(out, a.name, script=a.pythonfmu))
+        except (ValueError, SyntaxError) as e:
+            raise CliError(f"fmu build --pythonfmu {a.pythonfmu}: {e}") from None
+        return EXIT_OK
+    names = list(BUILTINS) if a.all else [a.name or "PhaseResetCPG"]
+    for name in names:
+        if name not in BUILTINS:
+            raise CliError(f"fmu build --name: unknown built-in controller {name!r}; built-ins: "
+                           f"{', '.join(BUILTINS)}")
+    for name in names:
+        print(build_builtin(name, out))
+    return EXIT_OK
+
+
+def cmd_status(a) -> int:
+    from .runs import status
+    d = Path(a.dir)
+    st = status(d)
+    runs = st["manifest"]["runs"]
+    status = st["status"]
+    count = {k: sum(1 for s, _ in status.values() if s == k) for k in ("ok", "failed", "pending", "incomplete")}
+    print(f"{d}: study '{st['manifest']['study']}', {len(runs)} runs: {count['ok']} done, {count['failed']} "
+          f"failed, {count['pending'] + count['incomplete']} pending"
+          + (f" ({count['incomplete']} incomplete)" if count["incomplete"] else ""))
+    if st["holder"]:
+        print(f"  in use: {st['holder']}")
+    if st["stale"]:
+        print("  STALE: the current code and FMU would give other runs than these results:")
+        for line in st["stale"]:
+            print(f"    - {line}")
+        print("  rerunning refuses to mix them: use --out NEW, or --force to set these results aside")
+    for r in runs:
+        s, why = status[r["run_id"]]
+        if r["run_id"] in st["running"]:
+            info = st["running"][r["run_id"]]
+            s, why = "running", f"pid {info.get('pid')} on {info.get('host')}"
+        label = {"ok": "done"}.get(s, s)
+        print(f"  {r['index']:4d} {r['run_id']} {label}" + (f"  {why}" if why else ""))
+    return EXIT_OK
+
+
+def cmd_report(a) -> int:
+    from .report import incomplete_runs, write_report
+    from cosim.results import read_manifest
+    read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
+    path = write_report(a.dir, a.output)
+    for rid, why in incomplete_runs(a.dir).items():
+        print(f"cosim: warning: run {rid} is incomplete ({why}) and left out of the report; rerun the study "
+              f"to recompute it", file=sys.stderr)
+    print(path)
+    return EXIT_OK
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
+                                "Exudyn body + controller FMU, studies, reports.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
+                       "folder are kept and not recomputed.")
+    r.add_argument("study", help="study TOML file")
+    r.add_argument("--out", help="output folder (default results/<study>)")
+    r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
+    r.add_argument("--report", action="store_true", help="write report.html when done")
+    r.add_argument("--no-progress", action="store_true", help="no progress output")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="worker processes of the embedded Dask LocalCluster "
+                   "(default: one per core)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
+    g.add_argument("--serial", action="store_true", help="run in this process, one run after another")
+    r.add_argument("--timeout", type=float, metavar="SECONDS", help="fail a run after this much wall time "
+                   "(a rerun retries it)")
+    r.add_argument("--force", action="store_true", help="accept an output folder computed under another identity "
+                   "(or study): its old runs are moved to DIR/superseded/")
+    r.add_argument("--retry-failed", action="store_true", help="rerun every failed run (transient failures such "
+                   "as timeouts and crashes are always retried)")
+    r.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum "
+                   "duration")
+    r.set_defaults(fn=cmd_run)
+    st = sub.add_parser("status", help="done, failed and pending runs of an output folder",
+                        description="Compare an output folder with its manifest: which runs are done, failed "
+                                    "or still pending.")
+    st.add_argument("dir")
+    st.set_defaults(fn=cmd_status)
+    v = sub.add_parser("validate", help="check a study without running it",
+                       description="Parse the study, build/load the controller FMU, check every connection "
+                                   "and parameter, and initialise the units once.")
+    v.add_argument("study")
+    v.add_argument("--quick", action="store_true", help="check the [quick] variant")
+    v.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
+    v.set_defaults(fn=cmd_validate)
+    i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface, or "
+                       "with --contract check it against a contract (exit 0 only when it conforms, 1 if not).")
+    i.add_argument("fmu")
+    i.add_argument("--contract", choices=["quadruped-controller"],
+                   help="check conformance to this contract (docs/controller-contract.md) and print a table")
+    i.set_defaults(fn=cmd_inspect)
+    f = sub.add_parser("fmu", help="FMU tools", description="Build the built-in controller FMUs.")
+    fs = f.add_subparsers(dest="fmu_cmd", required=True)
+    b = fs.add_parser("build", help="build a built-in controller FMU (PhaseResetCPG, KuramotoCPG, PyOpenLoopGait)",
+                      description="C controllers: generate modelDescription.xml and the value-reference table, "
+                                  "compile with strict warnings and write fmus/<name>.fmu (sources included). "
+                                  "PyOpenLoopGait: package controllers/py_open_loop_gait.py with pythonfmu.")
+    b.add_argument("--name", default=None,
+                   help="built-in to build: PhaseResetCPG (default), KuramotoCPG or PyOpenLoopGait; with "
+                        "--pythonfmu, the FMU's file name (default: the script's Fmi2Slave class)")
+    b.add_argument("--pythonfmu", metavar="SCRIPT", help="build your own pythonfmu script: pythonfmu, then the "
+                   "model description completed from the script's UNITS table (units, InitialUnknowns)")
+    b.add_argument("--all", action="store_true", help="build every built-in controller")
+    b.add_argument("--out", help="output folder (default fmus/)")
+    b.set_defaults(fn=cmd_fmu_build)
+    rp = sub.add_parser("report", help="write an HTML report of an output folder",
+                        description="Write a self-contained HTML report (figures and tables).")
+    rp.add_argument("dir")
+    rp.add_argument("--output", help="HTML path (default DIR/report.html)")
+    rp.set_defaults(fn=cmd_report)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cosim.batch import ExecutionError
+    from cosim.fmu_unit import FmuLoadError
+    from cosim.results import ResultsError
+    from cosim.system import ValidationError
+    from cosim.unit import UnitError
+    from .study import StudyError
+    args = parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError, ResultsError,
+            ExecutionError) as e:
+        print(f"cosim: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # e.g. `cosim inspect X | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("cosim: interrupted; completed runs are saved, rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as e:  # a bug, not bad input: still one line, unless asked for the traceback
+        if os.environ.get("COSIM_DEBUG"):
+            raise
+        print(f"cosim: internal error: {type(e).__name__}: {e} (set COSIM_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

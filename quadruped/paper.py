@@ -1,0 +1,64 @@
+"""The paper's rules and reference values, in one place.
+
+Aoi, Yamashita & Tsuchiya, "Hysteresis in the gait transition of a quadruped investigated using
+simple body mechanical and oscillator network models", Phys. Rev. E 83, 061909 (2011). Equation
+numbers are the paper's.
+"""
+from __future__ import annotations
+
+import math
+
+TWO_PI = 2 * math.pi
+
+#: Δ13 (rad) of the gaits the paper reports (Sec. III A): trot 3.1, walk 2.7, pace 0.6.
+GAIT_DELTA_13 = {"trot": 3.1, "walk": 2.7, "pace": 0.6}
+
+#: Gait windows on Δ13 (rad), [low, high): each reaches halfway to its neighbour's paper value.
+GAIT_WINDOWS: dict[str, tuple[float, float]] = {"walk": (2.3, 2.9), "trot": (2.9, 3.5), "pace": (0.0, 1.2)}
+
+#: The walk/trot band of Δ13 (rad) where the f- and β-transitions happen (Figs. 5-7).
+WALK_TROT_BAND = (2.3, 3.6)
+
+#: (quantity, the paper's statement), Sec. III and Figs. 5-7: the rows of every scorecard.
+REFERENCE = [
+    ("Trot Δ13", "3.1 rad"), ("Walk Δ13", "2.7 rad"), ("Pace Δ13", "0.6 rad"),
+    ("Trot → walk as f increases", "f ≈ 3.0"), ("Walk → trot as f decreases", "f ≈ 2.3"),
+    ("Trot stable", "f 2.0–2.92"), ("Walk stable", "f 2.33–3.2"),
+    ("Hysteresis in β at f = 2.6", "between 0.745 and 0.756"), ("Pace", "barely changes with f"),
+]
+
+#: The paper's numbers behind REFERENCE, for verdicts: value and the tolerance we accept.
+TARGETS = {
+    "trot_delta_13": (3.1, 0.15), "walk_delta_13": (2.7, 0.15), "pace_delta_13": (0.6, 0.15),
+    "trot_to_walk_f": (3.0, 0.3), "walk_to_trot_f": (2.3, 0.23),
+}
+
+
+def duty_factor(T_sw: float, T_st: float) -> float:
+    """β = T_st / (T_sw + T_st) (Eq. 3)."""
+    return T_st / (T_sw + T_st)
+
+
+def stance_duration(beta: float, T_sw: float) -> float:
+    """T_st for a duty factor β at swing duration T_sw (Eq. 3 solved for T_st); β in (0, 1)."""
+    if not 0 < beta < 1:
+        raise ValueError(f"duty factor β = {beta!r} must lie strictly between 0 and 1 (Eq. 3)")
+    return beta * T_sw / (1.0 - beta)
+
+
+def stance_duration_values(beta: float, T_sw: float) -> dict[str, float]:
+    """{T_st: …} for a ramp of β (cosim.config.Ramp.via)."""
+    return {"T_st": stance_duration(beta, T_sw)}
+
+
+def phi_aep(T_sw: float, T_st: float) -> float:
+    """φ_AEP = 2π(1 − β) (Sec. II B 2)."""
+    return TWO_PI * (1.0 - duty_factor(T_sw, T_st))
+
+
+def initial_phases(delta_13: float, phi_1: float = math.pi) -> dict[str, float]:
+    """Initial phases φ0_1..4 with Δ12 = Δ34 = π (Eq. 9) and the given Δ13 (Eq. 5), each in [0, 2π):
+    φ0_1 = φ_1, φ0_2 = φ_1 − π, φ0_3 = φ_1 − Δ13, φ0_4 = φ_1 − Δ13 − π (mod 2π)."""
+    p1 = phi_1 % TWO_PI
+    p3 = (p1 - delta_13) % TWO_PI
+    return {"phi0_1": p1, "phi0_2": (p1 - math.pi) % TWO_PI, "phi0_3": p3, "phi0_4": (p3 - math.pi) % TWO_PI}

@@ -1,0 +1,240 @@
+"""The quadruped's observers: landing events, falls, distance travelled.
+
+They are attached to a run by import path (quadruped/system.toml) and read the run through the
+core's read-only view (cosim.master.RunView).
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numba
+import numpy as np
+
+from cosim.master import Observer, RunResult, RunStatus, RunView, Stopper, StopRun, first_nonfinite
+from cosim.unit import StepFailed
+
+from .paper import TWO_PI, phi_aep
+
+LIMBS = (1, 2, 3, 4)
+CONTACTS = [f"contact_{i}" for i in LIMBS]
+PHASES = [f"phase_{i}" for i in LIMBS]
+COUNTERS = [f"landings_{i}" for i in LIMBS]
+LAND_PHASES = [f"phi_land_{i}" for i in LIMBS]
+DIAGNOSTICS = ("euler_1", "euler_2", "theta_w", "x_1", "v_x", "hip_1_z", "hip_2_z", "hip_3_z", "hip_4_z")
+
+
+@numba.njit(cache=True)
+def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
+    """Bit i set when limb i lands: a rising contact after >= min_off_steps steps off the ground.
+
+    Chatter at lift-off and grazing early in swing reset the off counter, so they never count;
+    the last falling edge before a landing is that stride's lift-off.
+    """
+    mask = 0
+    for i in range(contact.shape[0]):
+        c = contact[i] != 0
+        if c:
+            if prev[i] == 0 and off_steps[i] >= min_off_steps:
+                mask |= 1 << i
+            off_steps[i] = 0
+        else:
+            if prev[i] != 0:
+                last_fall[i] = n
+            off_steps[i] += 1
+        prev[i] = 1 if c else 0
+    return mask
+
+
+@numba.njit(cache=True)
+def _rising_contacts(contact, prev, off_steps, last_fall, n):
+    """Bit i set when contact i rose on this step; tracks lift-off times like _detect_landings."""
+    return _detect_landings(contact, prev, off_steps, last_fall, n, 0)
+
+
+def _counter_changes(counts, prev_counts) -> int:
+    mask = 0
+    for i in range(len(counts)):
+        if counts[i] != prev_counts[i]:
+            mask |= 1 << i
+            prev_counts[i] = counts[i]
+    return mask
+
+
+def wrap_2pi(x):
+    """Wrap to [0, 2π) (Eq. 5's convention for phase differences)."""
+    return np.mod(x, TWO_PI)
+
+
+class LandingRecorder(Observer):
+    """One row per landing (the table ``events``), checked after every macro step.
+
+    A landing is the controller's own event when it publishes landing counters (``landings_1..4``,
+    as PhaseResetCPG does: each count is one phase reset, Eq. 7, which is what the paper plots). For
+    a controller without them it is a rising body contact after at least ``min_off_s`` off the ground
+    (default 20 ms, a fifth of T_sw), so swapped controllers are still recorded. Lift-off times always
+    come from the body's contact flags. Each row holds the controller's phases after the step (so for
+    the phase-resetting CPG the landed limb shows φ_AEP), the phase differences of Eq. 5, the landing
+    phase, per-landing body diagnostics, the previous stance interval (for footprint diagrams and
+    duty factors), the current value of every swept quantity (the run's annotations) and the
+    ``constant`` values of the run's fixed sweep coordinates.
+
+    ``contacts`` names the four signals the controller's ``contact_i`` inputs receive ('unit.var';
+    default the body's ``contact_i``): with a unit in between (a sensor delay), landings and
+    lift-offs are those the controller sees.
+    """
+
+    def __init__(self, body: str = "body", controller: str = "controller", min_off_s: float = 0.02,
+                 diagnostics: Sequence[str] = DIAGNOSTICS, constant: Mapping[str, float] | None = None,
+                 contacts: Sequence[str] | None = None):
+        self.body, self.controller = body, controller
+        self.min_off_s = float(min_off_s)
+        self.diagnostics = list(diagnostics)
+        self.constant = dict(constant or {})
+        self.contacts = list(contacts) if contacts else [f"{body}.{c}" for c in CONTACTS]
+        units = {c.split(".", 1)[0] for c in self.contacts}
+        if len(self.contacts) != 4 or len(units) != 1:
+            raise ValueError(f"contacts must name 4 outputs of one unit, got {self.contacts!r}")
+        self._contact_unit = units.pop()
+        self._contact_names = [c.split(".", 1)[1] for c in self.contacts]
+        self.rows: list[dict] = []
+
+    def on_start(self, view: RunView) -> None:
+        self._view = view
+        bvars, cvars = view.variables(self.body), view.variables(self.controller)
+        pub = view.published(self._contact_unit, self._contact_names)
+        if pub is not None:  # the master refreshes it every step already
+            self._contact_get, self._contact = (lambda: None), pub
+        else:
+            self._contact_get, self._contact = view.getter(self._contact_unit, self._contact_names)
+        self._counted = all(c in cvars for c in COUNTERS)
+        if self._counted:
+            self._count_get, self._count = view.getter(self.controller, COUNTERS)
+            self._count_get()
+            self._prev_count = self._count.astype(np.int64)
+        self._phase_get, self._phase = view.getter(self.controller, PHASES)
+        self._has_land = all(n in cvars for n in LAND_PHASES)
+        if self._has_land:
+            self._land_get, self._land = view.getter(self.controller, LAND_PHASES)
+        self._timing = None
+        if "T_sw" in cvars and "T_st" in cvars:  # φ_AEP from the controller's current parameters
+            self._timing = view.getter(self.controller, ["T_sw", "T_st"])
+        self._diag_names = [d for d in self.diagnostics if d in bvars]
+        self._diag_get, self._diag = view.getter(self.body, self._diag_names)
+        self._prev = np.zeros(4, np.int64)
+        self._off = np.full(4, 10**9, np.int64)  # the first touchdown of a swinging leg counts
+        self._last_fall = np.full(4, -1, np.int64)
+        self._last_land = np.full(4, -1, np.int64)
+        self._min_off = int(round(self.min_off_s / view.h))
+        self._contact_get()
+        self._prev[:] = self._contact != 0
+        self._off[self._contact != 0] = 0
+
+    def step_hook(self, view: RunView):
+        contact, prev, off, fall = self._contact, self._prev, self._off, self._last_fall
+        get, min_off, record = self._contact_get, self._min_off, self._record
+        if self._counted:
+            # A controller's landing (touchdown) counter only moves on a step where that contact rose
+            # (docs/controller-contract.md), so the counters are read only on such steps.
+            cget, counts, pcounts, rising = self._count_get, self._count, self._prev_count, _rising_contacts
+
+            def hook():
+                get()
+                if rising(contact, prev, off, fall, view.n):
+                    cget()
+                    mask = _counter_changes(counts, pcounts)
+                    if mask:
+                        record(view, mask)
+            return hook
+        detect = _detect_landings
+
+        def hook():
+            get()
+            mask = detect(contact, prev, off, fall, view.n, min_off)
+            if mask:
+                record(view, mask)
+        return hook
+
+    def _aep(self) -> float:
+        if self._timing is None:
+            return float("nan")
+        g, buf = self._timing
+        g()
+        return phi_aep(float(buf[0]), float(buf[1]))
+
+    def _record(self, view: RunView, mask: int) -> None:
+        self._phase_get()
+        self._diag_get()
+        if self._has_land:
+            self._land_get()
+        n, h = view.n, view.h
+        for unit, names, buf in ((self.controller, PHASES, self._phase), (self.body, self._diag_names, self._diag)):
+            k = first_nonfinite(buf)
+            if k >= 0:  # a recorder never stores a non-finite value silently
+                raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {n * h:.4f} s "
+                                              f"(recorded at a landing)")
+        ph = self._phase
+        sweep = {**self.constant, **view.annotations}
+        aep = self._aep()
+        for i in range(4):
+            if not mask & (1 << i):
+                continue
+            land_phase = float(self._land[i]) if self._has_land else float(ph[i])
+            row = {"step": n, "t": n * h, "limb": i + 1,
+                   "phase_1": float(ph[0]), "phase_2": float(ph[1]), "phase_3": float(ph[2]),
+                   "phase_4": float(ph[3]),
+                   "delta_12": float(wrap_2pi(ph[0] - ph[1])), "delta_13": float(wrap_2pi(ph[0] - ph[2])),
+                   "delta_34": float(wrap_2pi(ph[2] - ph[3])),
+                   "phi_land": land_phase,
+                   "landing_phase_error": float((land_phase - aep + math.pi) % TWO_PI - math.pi),
+                   "t_prev_land": self._last_land[i] * h if self._last_land[i] >= 0 else float("nan"),
+                   "t_prev_liftoff": self._last_fall[i] * h if self._last_fall[i] >= 0 else float("nan")}
+            for k, name in enumerate(self._diag_names):
+                row[name] = float(self._diag[k])
+            row.update(sweep)
+            self.rows.append(row)
+            self._last_land[i] = n
+
+    def tables(self) -> dict:
+        import pandas as pd
+        return {"events": pd.DataFrame(self.rows)}
+
+
+class FallDetector(Stopper):
+    """Ends the run as failed if the front body's COM drops below ``min_height_m``."""
+
+    def __init__(self, body: str = "body", min_height_m: float = 0.05, period: int = 100):
+        self.body, self.min_height_m, self.period = body, float(min_height_m), int(period)
+
+    def on_start(self, view: RunView) -> None:
+        self._get, self._z = view.getter(self.body, ["x_3"])
+
+    def check(self, view: RunView) -> StopRun | None:
+        self._get()
+        if not self._z[0] >= self.min_height_m:
+            return StopRun(f"fall: body height {self._z[0]:.4f} m < {self.min_height_m} m at t = "
+                           f"{view.time:.3f} s", RunStatus.FAILED)
+        return None
+
+
+class Odometry(Observer):
+    """The distance the front body travelled (m) and its mean speed (m/s), as run columns."""
+
+    def __init__(self, body: str = "body"):
+        self.body = body
+        self._x0 = self._x1 = float("nan")
+        self._t = 0.0
+
+    def on_start(self, view: RunView) -> None:
+        self._x0 = view.get(self.body, "x_1")
+
+    def on_end(self, view: RunView, result: RunResult) -> None:
+        try:
+            self._x1 = view.get(self.body, "x_1")
+        except Exception:
+            self._x1 = float("nan")
+        self._t = result.sim_time_s
+
+    def columns(self) -> dict:
+        d = self._x1 - self._x0
+        return {"distance_m": d, "mean_speed_m_s": d / self._t if self._t > 0 else float("nan")}

@@ -1,0 +1,86 @@
+"""Studies to batches: plan a study's runs with their identities, validate, and execute them on the core.
+
+The core (cosim.batch) runs any batch of RunConfigs with its guarantees (docs/reliability.md);
+this module adds what is the quadruped application's: the controller contract, the study file in
+the manifest, and planning a folder's study anew for ``cosim status``.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from cosim.batch import Batch, StudyOutcome, folder_status, plan_runs, run_batch
+from cosim.child import ChildCrashed, ChildError, shared_child
+from cosim.results import ResultStore
+from cosim.system import ValidationError
+
+from .study import Study, StudyError, load_study
+
+
+def batch(study: Study) -> Batch:
+    """The study's runs with their full identities, and what the manifest records about the study."""
+    runs = plan_runs(study.runs())
+    about = {"study_file": str(study.path), "study_text": study.text, "quick": study.quick, "kind": study.kind,
+             "analysis": study.analysis()}
+    return Batch(study.name, runs, about, source=str(study.path))
+
+
+def run_study_outcome(study: Study, out_dir: Path, **kw) -> StudyOutcome:
+    return run_batch(batch(study), Path(out_dir), **kw)
+
+
+def run_study(study: Study, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,
+              workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None,
+              force: bool = False, retry_failed: bool = False) -> ResultStore:
+    """Run every pending run of ``study`` into ``out_dir`` (cosim.batch.run_batch); returns the store."""
+    return run_study_outcome(study, out_dir, progress=progress, stream=stream, serial=serial, workers=workers,
+                             scheduler=scheduler, timeout_s=timeout_s, force=force,
+                             retry_failed=retry_failed).store
+
+
+def replan(manifest: dict):
+    """The manifest's study planned with the current code and FMUs (for cosim status)."""
+    path = Path(manifest.get("study_file", ""))
+    if not path.is_file():
+        raise StudyError(path, "", "the study file is gone: cannot compare with the current model")
+    return batch(load_study(path, quick=bool(manifest.get("quick")))).runs
+
+
+def status(out_dir: Path) -> dict:
+    return folder_status(Path(out_dir), replan)
+
+
+def validate(study: Study) -> list[int]:
+    """Everything short of running: the contract of each unit that declares one, then every distinct
+    run set-up built, connected and initialised in a child process. Raises ValidationError."""
+    from .contract import check_fmu, requirements
+    problems = []
+    runs = study.runs()
+    h = runs[0].step_size_s
+    for name, u in study.system.units.items():
+        if u.contract and u.fmu_path is not None:
+            rep = check_fmu(u.fmu_path, u.contract, step_size_s=h, features=requirements(study))
+            problems += [f"{name} FMU {u.fmu_path} ({name}.fmu): {r.item}: expected {r.expected}, found {r.found}"
+                         for r in rep.problems]
+    if problems:
+        raise ValidationError(problems, str(study.path))
+    problems = check_setups_isolated(runs, str(study.path))
+    if problems:
+        raise ValidationError(problems, str(study.path))
+    return [r.index for r in runs]
+
+
+def check_setups_isolated(runs, source: str) -> list[str]:
+    """Build and initialise every distinct run set-up in a child process (an FMU that crashes on
+    instantiation cannot take the orchestrator with it)."""
+    try:
+        return shared_child().call("cosim.run:check_setups", (runs, source))
+    except ChildCrashed as e:
+        return [f"the process crashed while instantiating and initialising the units ({e.reason})"]
+    except ChildError as e:
+        return [f"setting up the units failed: {str(e).splitlines()[0]}"]
+
+
+def print_warnings(study: Study, stream=None) -> None:
+    for w in study.warnings:
+        print(f"cosim: warning: {w}", file=stream or sys.stderr)
