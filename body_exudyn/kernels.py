@@ -122,38 +122,51 @@ def frames(q, I, G, Rs, os_, axes):
             _rot_mul(Rs[k], ax, cq, sq, Rs[k])  # row-wise, safe in place
 
 
+@numba.njit(cache=True, inline="always")
+def tip_position(I, G, Rs, os_, pos, i):
+    """World position pos[i] of tip i from the joint frames."""
+    L = I[2 * NQ + i]
+    for r in range(3):
+        acc = os_[L, r]
+        for c in range(3):
+            acc += Rs[L, r, c] * G[G_TIP + 3 * i + c]
+        pos[i, r] = acc
+
+
+@numba.njit(cache=True, inline="always")
+def tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i):
+    """Jacobian J[i] (3 x 15) and velocity vel[i] of tip i (world frame)."""
+    L = I[2 * NQ + i]
+    for k in range(NQ):
+        for r in range(3):
+            J[i, r, k] = 0.0
+    k = L
+    while k >= 0:
+        if I[k] < 3:
+            for r in range(3):
+                J[i, r, k] = axes[k, r]
+        else:
+            dx = pos[i, 0] - os_[k, 0]
+            dy = pos[i, 1] - os_[k, 1]
+            dz = pos[i, 2] - os_[k, 2]
+            J[i, 0, k] = axes[k, 1] * dz - axes[k, 2] * dy
+            J[i, 1, k] = axes[k, 2] * dx - axes[k, 0] * dz
+            J[i, 2, k] = axes[k, 0] * dy - axes[k, 1] * dx
+        k = I[NQ + k]
+    for r in range(3):
+        acc = 0.0
+        for k in range(NQ):
+            acc += J[i, r, k] * qt[k]
+        vel[i, r] = acc
+
+
 @numba.njit(cache=True)
 def tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J):
     """Tip positions pos[i], velocities vel[i] and Jacobians J[i] (3 x 15), world frame."""
     frames(q, I, G, Rs, os_, axes)
     for i in range(NTIP):
-        L = I[2 * NQ + i]
-        for r in range(3):
-            acc = os_[L, r]
-            for c in range(3):
-                acc += Rs[L, r, c] * G[G_TIP + 3 * i + c]
-            pos[i, r] = acc
-        for k in range(NQ):
-            for r in range(3):
-                J[i, r, k] = 0.0
-        k = L
-        while k >= 0:
-            if I[k] < 3:
-                for r in range(3):
-                    J[i, r, k] = axes[k, r]
-            else:
-                dx = pos[i, 0] - os_[k, 0]
-                dy = pos[i, 1] - os_[k, 1]
-                dz = pos[i, 2] - os_[k, 2]
-                J[i, 0, k] = axes[k, 1] * dz - axes[k, 2] * dy
-                J[i, 1, k] = axes[k, 2] * dx - axes[k, 0] * dz
-                J[i, 2, k] = axes[k, 0] * dy - axes[k, 1] * dx
-            k = I[NQ + k]
-        for r in range(3):
-            acc = 0.0
-            for k in range(NQ):
-                acc += J[i, r, k] * qt[k]
-            vel[i, r] = acc
+        tip_position(I, G, Rs, os_, pos, i)
+        tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
 
 
 @numba.njit(cache=True)
@@ -214,7 +227,13 @@ def joint_forces(q, qt, I, G, S, W, out):
     for k in range(NQ):
         out[k] = -S[S_KP + k] * (q[k] - S[S_QREF + k]) - S[S_KD + k] * qt[k]
     if S[S_CONTACT_ON] > 0.5:
-        tip_kinematics(q, qt, I, G, Rs, os_, axes, pos, vel, J)
+        frames(q, I, G, Rs, os_, axes)
+        for i in range(NTIP):
+            tip_position(I, G, Rs, os_, pos, i)
+            # a tip above the ground has no force: its Jacobian and velocity are not needed
+            # (contact_forces reads vel[i] only at z <= 0; J_i^T lambda_i only for lambda_i != 0)
+            if pos[i, 2] <= 0.0:
+                tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
         contact_forces(pos, vel, S, True, lam)
         # Eq. (A9) in minimal coordinates: Q += J^T lambda
         for i in range(NTIP):

@@ -31,6 +31,7 @@ os.environ.setdefault("EXUDYN_MODULE", "fast")  # exudynCPPfast: no range checks
 import exudyn as exu  # noqa: E402
 import exudyn.itemInterface as eii  # noqa: E402
 
+from . import boundary  # noqa: E402
 from . import kernels as K  # noqa: E402
 from .params import BodyParams  # noqa: E402
 
@@ -157,13 +158,16 @@ class TreeData:
 
 
 class ExudynModel:
-    """Builds the mbs and the explicit RK4 solver; one call of :meth:`step` advances one step."""
+    """Builds the mbs and the explicit RK4 solver; one call of :meth:`step` advances one step.
+
+    ``B`` and ``I`` are the packed buffers of body_exudyn.boundary (q, q̇, F, S, W, G; the tree's
+    integer layout): the force user function reads and writes only them."""
 
     def __init__(self, p: BodyParams, h: float, q0: np.ndarray, qt0: np.ndarray,
-                 S: np.ndarray, td: TreeData, sensors: bool = False):
-        self.td, self.h, self.S = td, h, S
-        self.W = np.zeros(K.W_LEN)
-        self.F = np.zeros(NQ)
+                 B: np.ndarray, I: np.ndarray, td: TreeData, sensors: bool = False):
+        self.td, self.h = td, h
+        v = boundary.views(B)
+        self.B, self.I, self.S, self.W, self.F = B, I, v["S"], v["W"], v["F"]
         self.SC = exu.SystemContainer()      # keep the container alive as long as the mbs
         self.mbs = mbs = self.SC.AddSystem()
         nGeneric = mbs.AddNode(eii.NodeGenericODE2(numberOfODE2Coordinates=NQ,
@@ -173,14 +177,7 @@ class ExudynModel:
         jointTypes = [[exu.JointType.PrismaticX, exu.JointType.PrismaticY, exu.JointType.PrismaticZ,
                        exu.JointType.RevoluteX, exu.JointType.RevoluteY, exu.JointType.RevoluteZ][t]
                       for t in td.jt]
-        I_, G_, S_, W_, F_ = td.I, td.G, S, self.W, self.F
-        jf = K.joint_forces
-        asarray = np.array
-
-        def uf(mbs_, t, itemNumber, q, q_t):
-            # Exudyn passes q, q_t as Python lists; convert once (reflected lists are slow in numba)
-            return jf(asarray(q), asarray(q_t), I_, G_, S_, W_, F_)
-
+        uf = boundary.make_force_function(B, I)  # Eqs. 4, A6, A8, A9 at every RK stage
         self._uf = uf
         self.oTree = mbs.AddObject(eii.ObjectKinematicTree(
             nodeNumber=nGeneric, gravity=list(td.gvec), baseOffset=[0.0, 0.0, 0.0],

@@ -10,6 +10,7 @@ import numpy as np
 from cosim.unit import (Causality, StepFailed, Unit, UnitError, Variability, Variable,
                         VarType)
 
+from . import boundary
 from . import kernels as K
 from .model import IDX_WAIST, LIMB_JOINT, NQ, ExudynModel, TreeData
 from .params import LIMBS, JOINTS, BodyParams, check_value
@@ -155,11 +156,18 @@ class BodyUnit(Unit):
         self.Y = self.V[n_other:]
         self.C = np.zeros(4, dtype=np.int32)
         self._cindex = {f"contact_{i}": i - 1 for i in LIMBS}
-        self.S = np.zeros(K.S_LEN)
+        # the packed buffers the force function and end_of_step read (body_exudyn.boundary); the
+        # targets theta*_ij (inputs) live only in S, which the force function reads
+        self.B = np.zeros(boundary.B_LEN)
+        self.Iarr = np.zeros(boundary.I_LEN, dtype=np.int64)
+        self.S = boundary.views(self.B)["S"]
+        self._sindex = {f"theta_ref_{i}_{j}": K.S_QREF + k for (i, j), k in LIMB_JOINT.items()}
         self.td = TreeData(self.p)
         self.model: ExudynModel | None = None
         for v in self._vars.values():
-            if v.causality in (PAR, IN) and v.start is not None:
+            if v.causality is IN:
+                self.S[self._sindex[v.name]] = v.start
+            elif v.causality is PAR and v.start is not None:
                 self.V[self._vindex[v.name]] = v.start
         self._refresh_derived()
         if params:
@@ -212,8 +220,8 @@ class BodyUnit(Unit):
             # the unit starts in (PD) equilibrium; targets set by a setter afterwards win
             if any(n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper", "l_lower")
                    or n.startswith("theta0_") for n in values):
-                for (i, j) in LIMB_JOINT:
-                    self.V[self._vindex[f"theta_ref_{i}_{j}"]] = self.p.theta0(i, j)
+                for (i, j), k in LIMB_JOINT.items():
+                    self.S[K.S_QREF + k] = self.p.theta0(i, j)
         self._refresh_derived()
 
     def _refresh_derived(self) -> None:
@@ -267,23 +275,24 @@ class BodyUnit(Unit):
         self.model = None
         self._refresh_derived()
         q0 = self._q0()
-        S = self.S
-        vi = self._vindex
-        for (i, j), k in LIMB_JOINT.items():
-            S[K.S_QREF + k] = self.V[vi[f"theta_ref_{i}_{j}"]]
-        S[K.S_ASET:K.S_ASET + 4] = 0.0
+        self.S[K.S_ASET:K.S_ASET + 4] = 0.0
+        bv = boundary.views(self.B)
+        bv["G"][:] = self.td.G
+        self.Iarr[:] = self.td.I
         try:
-            self.model = ExudynModel(self.p, step_size, q0, np.zeros(NQ), S, self.td,
+            self.model = ExudynModel(self.p, step_size, q0, np.zeros(NQ), self.B, self.Iarr, self.td,
                                       sensors=self._sensors)
         except Exception as e:  # pragma: no cover - Exudyn model errors
             raise UnitError(self.name, "initialize", f"Exudyn model could not be built: {e}") from e
-        self._I, self._G = self.td.I, self.td.G
+        self._bq, self._bqt = bv["q"], bv["qt"]
+        self._eos = boundary.make_end_of_step(self.B, self.Iarr, self.Y, self.C)
         q, qt = self.model.coordinates()
         self._finish(q, qt, initial=True)
 
     def _finish(self, q, qt, initial=False) -> None:
-        m = self.model
-        status = K.end_of_step(q, qt, self.td.I, self.td.G, self.S, m.W, self.Y, self.C)
+        self._bq[:] = q
+        self._bqt[:] = qt
+        status = self._eos()
         if status == 1:
             raise StepFailed(self.name, "nan", f"non-finite state at step {self.n + 1}")
         if status == 3:
@@ -302,8 +311,11 @@ class BodyUnit(Unit):
         except Exception as e:
             raise StepFailed(self.name, "solver-error", str(e)) from None
         q, qt = m.coordinates()
+        bq, bqt = self._bq, self._bqt
+        bq[:] = q
+        bqt[:] = qt
         # one compiled call: anchors, outputs into V (Y view), contact flags, checks
-        if K.end_of_step(q, qt, self._I, self._G, self.S, m.W, self.Y, self.C) != 0:
+        if self._eos() != 0:
             self._finish(q, qt)
 
     def _terminate_impl(self) -> None:
@@ -311,15 +323,27 @@ class BodyUnit(Unit):
 
     # ---- data exchange ---------------------------------------------------
     def _make_getter_impl(self, vs: list[Variable], out: np.ndarray):
+        names = [v.name for v in vs]
         if vs and vs[0].type is B:
-            idx = np.array([self._cindex[v.name] for v in vs], dtype=np.intp)
             C = self.C
+            if names == [f"contact_{i}" for i in LIMBS]:
+                def get_contacts():
+                    out[:] = C  # the four flags in order: a slice copy
+                return get_contacts
+            idx = np.array([self._cindex[n] for n in names], dtype=np.intp)
             take = np.take
 
             def get_bool():
                 take(C, idx, out=out, mode="clip")  # mode clip: no temporary buffer
             return get_bool
-        idx = np.array([self._vindex[v.name] for v in vs], dtype=np.intp)
+        if any(n in self._sindex for n in names):  # inputs (targets) read back from S: a slow path
+            src = [(self.S, self._sindex[n]) if n in self._sindex else (self.V, self._vindex[n]) for n in names]
+
+            def get_mixed():
+                for k, (arr, i) in enumerate(src):
+                    out[k] = arr[i]
+            return get_mixed
+        idx = np.array([self._vindex[n] for n in names], dtype=np.intp)
         V = self.V
         take = np.take
 
@@ -327,17 +351,26 @@ class BodyUnit(Unit):
             take(V, idx, out=out, mode="clip")  # mode clip: no temporary buffer
         return get_real
 
+    def _input_buffer(self, vs: list[Variable]) -> np.ndarray | None:
+        """The eight targets in S order: the setter's buffer is S itself, so whoever fills it (the
+        controller's getter, in the master) writes straight into what the force function reads."""
+        sidx = [self._sindex[v.name] for v in vs]
+        if sidx == list(range(sidx[0], sidx[0] + len(sidx))) if sidx else False:
+            return self.S[sidx[0]:sidx[0] + len(sidx)]
+        return None
+
     def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray):
-        vidx = np.array([self._vindex[v.name] for v in vs], dtype=np.intp)
-        sidx = np.array([K.S_QREF + LIMB_JOINT[tuple(int(c) for c in v.name.split("_")[2:4])]
-                         for v in vs], dtype=np.intp)
-        V, S = self.V, self.S
+        sidx = np.array([self._sindex[v.name] for v in vs], dtype=np.intp)
+        S = self.S
+        if np.shares_memory(buf, S):
+            def set_in_place():  # the buffer is part of S (_input_buffer): nothing to send
+                pass
+            return set_in_place
         put = np.put
 
         def set_inputs():
             # targets go straight into the array read by the compiled force function (Eq. 4)
             put(S, sidx, buf)
-            put(V, vidx, buf)
         return set_inputs
 
     # ---- extras for tests and diagnostics -------------------------------

@@ -11,7 +11,7 @@ Layout of an output folder::
 
 Every file is written to a temporary name and renamed, so a killed process leaves either a
 complete part or none. A run is complete only when its run.parquet reads and every part it
-lists exists with the recorded checksum. Only ``wall_time_s`` in run.parquet differs between
+lists exists with the recorded checksum. Only ``wall_time_s`` and ``cpu_time_s`` in run.parquet differ between
 two runs of the same study; everything else is bit-identical.
 """
 from __future__ import annotations

@@ -158,10 +158,14 @@ def parameter_columns(cfg: RunConfig) -> dict:
     return out
 
 
-def _row(cfg: RunConfig, run_id: str, status: str, reason: str, steps: int, t_wall: float | None) -> dict:
+def _row(cfg: RunConfig, run_id: str, status: str, reason: str, steps: int, t_wall: float | None,
+         t_cpu: float | None = None) -> dict:
+    """The run's row: what it was and how it ended; wall_time_s and cpu_time_s (the process's CPU time
+    from set-up to the end) are the only columns that differ between two runs of the same inputs."""
     row = {"run_id": run_id, "index": cfg.index, "study": cfg.study, "status": status, "reason": reason,
            "steps": steps, "sim_time_s": steps * cfg.step_size_s,
-           "wall_time_s": float("nan") if t_wall is None else time.perf_counter() - t_wall}
+           "wall_time_s": float("nan") if t_wall is None else time.perf_counter() - t_wall,
+           "cpu_time_s": float("nan") if t_cpu is None else time.process_time() - t_cpu}
     row.update(parameter_columns(cfg))
     return row
 
@@ -178,28 +182,28 @@ def execute(cfg: RunConfig, run_id: str = "", source: str = "",
 
     In this process: a crash of native code inside the run takes the process with it. Studies call it
     through :func:`child_task` in a child process instead."""
-    t_wall = time.perf_counter()
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
     try:
         system = build_system(cfg, source)
         observers = build_observers(cfg) + list(extra_observers)
     except FmuProcessConflict:
         raise
     except Exception as e:  # construction errors of one run must not stop the study
-        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, f"setup: {e}", 0, t_wall), {})
+        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, f"setup: {e}", 0, t_wall, t_cpu), {})
     master = Master(system, cfg.step_size_s, cfg.scheme, observers)
     try:
         master.initialize()
     except Exception as e:
         master.terminate()
         reason = f"{e.reason}: {e}" if isinstance(e, StepFailed) else f"initialize: {e}"
-        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, reason, 0, t_wall), {})
+        return RunOutput(_row(cfg, run_id, RunStatus.FAILED.value, reason, 0, t_wall, t_cpu), {})
     result = master.run(cfg.steps)
     tables, columns = {}, {}
     for ob in observers:
         tables.update(ob.tables())
         columns.update(ob.columns())
     master.terminate()
-    row = _row(cfg, run_id, result.status.value, result.reason, result.steps, t_wall)
+    row = _row(cfg, run_id, result.status.value, result.reason, result.steps, t_wall, t_cpu)
     row.update(columns)
     return RunOutput(row, tables)
 

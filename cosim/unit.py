@@ -196,10 +196,19 @@ class Unit(ABC):
         return self._make_getter_impl(vs, out), out
 
     def make_setter(self, names: Sequence[str], buf: np.ndarray | None = None) -> tuple[Setter, np.ndarray]:
-        """Bind inputs `names`; the callable sends the values the caller wrote into `buf`."""
+        """Bind inputs `names`; the callable sends the values the caller wrote into `buf`.
+
+        Without a ``buf`` the unit may hand out a buffer of its own (``_input_buffer``), e.g. the very
+        array its model reads, so that filling the buffer is already the sending."""
         vs = self._bind(names, (Causality.INPUT,), "make_setter")
+        if buf is None:
+            buf = self._input_buffer(vs)
         buf = self._buffer(vs, buf, "make_setter")
         return self._make_setter_impl(vs, buf), buf
+
+    def _input_buffer(self, vs: list[Variable]) -> np.ndarray | None:
+        """A buffer of the unit's own for these inputs, or None (a new one is made)."""
+        return None
 
     def _buffer(self, vs: list[Variable], buf: np.ndarray | None, what: str) -> np.ndarray:
         dtype = vs[0].type.dtype if vs else np.dtype(np.float64)

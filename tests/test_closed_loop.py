@@ -81,8 +81,8 @@ def test_same_study_twice_gives_identical_parquet(short_study, short_result, tmp
     run_study(load_study(short_study), tmp_path, progress=False)
     for name in ("events.parquet", "timeseries.parquet"):
         assert (tmp_path / name).read_bytes() == (short_result / name).read_bytes(), name
-    a = pd.read_parquet(tmp_path / "runs.parquet").drop(columns="wall_time_s")
-    b = pd.read_parquet(short_result / "runs.parquet").drop(columns="wall_time_s")
+    a = pd.read_parquet(tmp_path / "runs.parquet").drop(columns=["wall_time_s", "cpu_time_s"])
+    b = pd.read_parquet(short_result / "runs.parquet").drop(columns=["wall_time_s", "cpu_time_s"])
     pd.testing.assert_frame_equal(a, b)
 
 

@@ -41,8 +41,8 @@ def grid_study(tmp_path, fmu, fs="[2.0, 2.6, 3.2]", dur=1.5, name="grid.toml"):
 def identical(a: Path, b: Path):
     for name in ("events.parquet", "timeseries.parquet"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
-    ra = pd.read_parquet(a / "runs.parquet").drop(columns="wall_time_s")
-    rb = pd.read_parquet(b / "runs.parquet").drop(columns="wall_time_s")
+    ra = pd.read_parquet(a / "runs.parquet").drop(columns=["wall_time_s", "cpu_time_s"])
+    rb = pd.read_parquet(b / "runs.parquet").drop(columns=["wall_time_s", "cpu_time_s"])
     pd.testing.assert_frame_equal(ra, rb)
 
 

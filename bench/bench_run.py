@@ -1,0 +1,182 @@
+"""What users pay: real runs through the same code as `cosim run`, against Exudyn's bare tree step.
+
+Cases (all in one invocation, so that only ratios are compared):
+
+* **quick trot** (`studies/trot.toml --quick`, one 6 s run) and **quick Fig. 5**
+  (`studies/fig5_waist_stiffness.toml --quick`), run by `quadruped.runs.run_study` exactly as
+  `cosim run --serial` runs them (a warm child process). Reported: CPU µs per simulated step of
+  the runs (`cpu_time_s` / steps from runs.parquet, set-up included), the start-up seconds of the
+  study (wall time of the study minus the runs' own wall time) and the fixed cost per run.
+* **bare tree**: the same Exudyn tree, RK4 at 0.1 ms, with no force user function, stepped in the
+  *same child process* right before and after the runs (CPU µs per step). The headline is the
+  ratio real run / bare tree.
+* **body alone**: the body stepping the recorded targets of a co-simulation, in the same child
+  process, against the co-simulation of the same run (co-simulation / body alone).
+* **workers**: the quick Fig. 5 study on the embedded Dask cluster with 1 and with 2 workers
+  (wall, start-up included): the speed-up.
+* **many short runs**: 100 runs of 0.05 s, serial against 2 workers (wall).
+
+Usage: python bench/bench_run.py [--skip-workers] [--skip-short] [--full]  (--full adds the full Fig. 5)
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+# the run process imports this module by name (for the bare-tree step measured inside it)
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(HERE), os.environ.get("PYTHONPATH", "")) if p)
+
+H = 1e-4
+
+
+# ---------------------------------------------------------------- measured inside the run process
+
+def bare_tree_us(steps: int = 20000, emit=None) -> float:
+    """CPU µs per step of the body's Exudyn tree with no force user function (no PD, no contact)."""
+    from body_exudyn import BodyUnit
+    u = BodyUnit(contact_on=0.0, gravity=0.0, hip_height0=0.5)
+    u.initialize(H)
+    m = u.model
+    m.mbs.SetObjectParameter(m.oTree, "forceUserFunction", 0)
+    m.mbs.Assemble()
+    m.solver.InitializeSolver(m.mbs, m.ss)
+    for k in range(1, 2001):  # warm
+        m.step(k)
+    t = time.process_time()
+    for k in range(2001, 2001 + steps):
+        m.step(k)
+    return (time.process_time() - t) / steps * 1e6
+
+
+def body_alone_vs_cosim_us(seconds: float = 3.0, emit=None) -> tuple[float, float]:
+    """(body alone, full co-simulation with the landing recorder) CPU µs per step, for the same trot:
+    the body replays the targets the co-simulation produced."""
+    import numpy as np
+    from cosim.master import Master
+    from cosim.observers import TimeseriesRecorder
+    from cosim.run import build_system
+    from quadruped.recorders import LandingRecorder
+    from quadruped.study import load_study
+    cfg = load_study(ROOT / "studies" / "trot.toml", quick=True).runs()[0]
+    n = int(round(seconds / H))
+    targets = [f"theta_ref_{i}_{j}" for i in range(1, 5) for j in (1, 2)]
+
+    def cosim(record: bool):
+        system = build_system(cfg)
+        obs = [LandingRecorder()]
+        rec = TimeseriesRecorder([f"controller.{t}" for t in targets], 1, n) if record else None
+        m = Master(system, H, cfg.scheme, obs + ([rec] if rec else []))
+        m.initialize()
+        t = time.process_time()
+        m.run(n)
+        dt = time.process_time() - t
+        m.terminate()
+        return dt / n * 1e6, (rec.data[:, 1:].copy() if rec else None)
+
+    _, tg = cosim(True)
+    from body_exudyn import BodyUnit
+    best_body, best_cosim = float("inf"), float("inf")
+    for _ in range(3):
+        body = BodyUnit("body", **cfg.unit("body").parameters)
+        body.initialize(H)
+        set_t, tbuf = body.make_setter(targets)
+        get_c, _ = body.make_getter([f"contact_{i}" for i in range(1, 5)])
+        t = time.process_time()
+        for k in range(n):
+            tbuf[:] = tg[k]
+            set_t()
+            body.step()
+            get_c()
+        best_body = min(best_body, (time.process_time() - t) / n * 1e6)
+        best_cosim = min(best_cosim, cosim(False)[0])
+    return best_body, best_cosim
+
+
+# ---------------------------------------------------------------- the cases
+
+def _study_runs(path: Path, quick: bool, out: Path, **kw):
+    import pandas as pd
+    from quadruped.runs import run_study
+    from quadruped.study import load_study
+    study = load_study(path, quick=quick)
+    t0 = time.perf_counter()
+    store = run_study(study, out, progress=False, **kw)
+    wall = time.perf_counter() - t0
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert (runs["status"] == "ok").all(), runs[["status", "reason"]]
+    return wall, runs
+
+
+def real_runs(path: Path, quick: bool) -> dict:
+    from cosim.child import shared_child
+    child = shared_child()
+    bare0 = child.call("bench_run:bare_tree_us")
+    with tempfile.TemporaryDirectory() as d:
+        wall, runs = _study_runs(path, quick, Path(d) / "o", serial=True)
+    bare1 = child.call("bench_run:bare_tree_us")
+    steps = int(runs["steps"].sum())
+    cpu_us = float(runs["cpu_time_s"].sum()) / steps * 1e6
+    return {"runs": len(runs), "steps": steps, "cpu_us_per_step": cpu_us, "bare_us": min(bare0, bare1),
+            "startup_s": wall - float(runs["wall_time_s"].sum()), "wall_s": wall}
+
+
+def short_runs_study(tmp: Path, n: int = 100, seconds: float = 0.05) -> Path:
+    import tomli_w
+    fs = [round(2.0 + 1.2 * k / (n - 1), 6) for k in range(n)]
+    p = tmp / "short.toml"
+    p.write_text(tomli_w.dumps({"study": {"name": "short", "kind": "grid", "duration_s": seconds},
+                                "controller": {"parameters": {"ramp_time": 0.02}},
+                                "grid": {"parameters": {"body.f": fs}, "initial_delta_13": [3.1]},
+                                "record": {"timeseries": []}}))
+    return p
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--skip-workers", action="store_true")
+    ap.add_argument("--skip-short", action="store_true")
+    ap.add_argument("--full", action="store_true", help="also the full Fig. 5 study on 1 and 2 workers")
+    a = ap.parse_args(argv)
+    from cosim.child import shared_child
+    studies = ROOT / "studies"
+    print(f"bench_run: CPU µs per simulated step (h = {H} s), ratios within this run; machine {os.cpu_count()} cores")
+    rows = []
+    for name, path in (("quick trot", studies / "trot.toml"), ("quick Fig. 5", studies / "fig5_waist_stiffness.toml")):
+        r = real_runs(path, True)
+        rows.append((name, r))
+        print(f"  {name:14s} {r['runs']:3d} run(s) {r['steps']:7d} steps: real run {r['cpu_us_per_step']:7.1f} us/step, "
+              f"bare tree {r['bare_us']:6.1f} us/step -> ratio {r['cpu_us_per_step'] / r['bare_us']:.2f}; "
+              f"start-up {r['startup_s']:.2f} s")
+    body, cosim = shared_child().call("bench_run:body_alone_vs_cosim_us")
+    print(f"  co-simulation (with landing recorder) / body alone on the same trot: {cosim:.1f} / {body:.1f} us/step "
+          f"= {cosim / body:.3f}")
+    if not a.skip_workers:
+        for label, quick in (("quick Fig. 5", True),) + ((("full Fig. 5", False),) if a.full else ()):
+            walls = {}
+            for w in (1, 2):
+                with tempfile.TemporaryDirectory() as d:
+                    walls[w], _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
+                                              serial=False, workers=w)
+            print(f"  {label} on the embedded cluster: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s "
+                  f"-> speed-up {walls[1] / walls[2]:.2f}x")
+    if not a.skip_short:
+        with tempfile.TemporaryDirectory() as d:
+            p = short_runs_study(Path(d))
+            ws, runs = _study_runs(p, False, Path(d) / "s", serial=True)
+            per_run = (ws - float(runs["wall_time_s"].sum())) / len(runs)
+            setup = float((runs["wall_time_s"] - runs["steps"] * 0).mean())
+            w2, _ = _study_runs(p, False, Path(d) / "w", serial=False, workers=2)
+        print(f"  100 runs of 0.05 s: serial {ws:.1f} s, 2 workers {w2:.1f} s -> {ws / w2:.2f}x; mean wall per run "
+              f"{1000 * setup:.0f} ms in the run process, {1000 * per_run:.0f} ms around it")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(HERE))
+    raise SystemExit(main())
