@@ -7,6 +7,7 @@ numbers are the paper's.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 TWO_PI = 2 * math.pi
 
@@ -28,10 +29,62 @@ REFERENCE = [
 ]
 
 #: The paper's numbers behind REFERENCE, for verdicts: value and the tolerance we accept.
+#: A value is a number, or a (low, high) range for the quantities the paper states as a range
+#: (the tolerance then widens each end); "pace_f_change" is the most Δ13 (rad) may vary over f
+#: for pace to count as "barely changing".
 TARGETS = {
     "trot_delta_13": (3.1, 0.15), "walk_delta_13": (2.7, 0.15), "pace_delta_13": (0.6, 0.15),
     "trot_to_walk_f": (3.0, 0.3), "walk_to_trot_f": (2.3, 0.23),
+    "trot_stable_f": ((2.0, 2.92), 0.1), "walk_stable_f": ((2.33, 3.2), 0.1),
+    "beta_hysteresis": ((0.745, 0.756), 0.0), "pace_f_change": (0.0, 0.15),
 }
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One of the paper's measured quantities: a row of every scorecard."""
+    key: str          # the TARGETS key
+    label: str        # the REFERENCE label
+    paper: str        # the paper's statement
+    unit: str         # of the value ("rad", "" for f and β)
+    where: str        # where in the paper
+
+    @property
+    def target(self) -> tuple:
+        return TARGETS[self.key]
+
+
+#: REFERENCE with its targets and where the paper says it, in REFERENCE's order.
+QUANTITIES: list[Quantity] = [
+    Quantity(k, label, paper, unit, where) for (label, paper), (k, unit, where) in zip(REFERENCE, [
+        ("trot_delta_13", "rad", "Sec. III A 1, Fig. 5a"), ("walk_delta_13", "rad", "Sec. III A 1, Fig. 5a"),
+        ("pace_delta_13", "rad", "Sec. III A 1, Fig. 5a"), ("trot_to_walk_f", "", "Sec. III A 1, Fig. 5"),
+        ("walk_to_trot_f", "", "Sec. III A 1, Fig. 5"), ("trot_stable_f", "", "Sec. III B, Fig. 7b"),
+        ("walk_stable_f", "", "Sec. III B, Fig. 7b"), ("beta_hysteresis", "", "Sec. III A 2, Fig. 6"),
+        ("pace_f_change", "rad", "Sec. III A 1, Fig. 5a")])]
+
+#: A quantity the nested study (Fig. 8) measures besides REFERENCE's: the paper gives no numbers.
+FIG8 = Quantity("body_hysteresis", "Hysteresis as body mass, length, width change",
+                "occurs similarly; the transition f moves", "", "Sec. III C, Fig. 8")
+
+#: The verdicts of a scorecard row.
+WITHIN, OUTSIDE, NOT_MEASURED, UNSETTLED = "within tolerance", "outside", "not measured", "unsettled"
+VERDICTS = (WITHIN, OUTSIDE, UNSETTLED, NOT_MEASURED)
+
+#: Human names and units of the swept and nested parameters (axis labels, table headers).
+PARAMETER_LABELS = {
+    "body.f": "waist stiffness f (Hz)", "controller.beta": "duty factor β", "controller.T_st": "stance T_st (s)",
+    "body.m_body": "body mass (kg)", "body.body_length": "body length (m)", "body.body_width": "body width (m)",
+    "controller.Delta_1_3": "desired Δ*13 (rad)",
+}
+
+#: Limb names (Sec. II A): 1 right fore, 2 left fore, 3 right hind, 4 left hind.
+LIMB_NAMES = {1: "RF", 2: "LF", 3: "RH", 4: "LH"}
+
+
+def parameter_label(name: str) -> str:
+    """'waist stiffness f (Hz)' for 'body.f'; the bare name after the unit for others."""
+    return PARAMETER_LABELS.get(name, name.split(".", 1)[-1] if name else "")
 
 
 def duty_factor(T_sw: float, T_st: float) -> float:

@@ -1,10 +1,14 @@
-"""Self-contained HTML reports (PNG figures embedded, pandas tables) from an output folder."""
+"""Reports of a study folder: one self-contained HTML file (a headline, the scorecard, the paper's
+figures, then the tables), a Markdown summary, and an index of many study folders.
+
+Beside the report: ``figures/NAME.svg`` and ``.png`` for every figure and ``tables/NAME.csv`` for
+every table. From Python, ``tables(DIR)`` returns the tables as DataFrames, ``scorecard(DIR)`` the
+scorecard (quadruped.scorecard).
+"""
 from __future__ import annotations
 
 import base64
 import html
-import io
-import json
 import math
 from pathlib import Path
 
@@ -16,63 +20,72 @@ import pandas as pd  # noqa: E402
 
 from cosim.results import ResultStore  # noqa: E402
 
-from . import analysis, hysteresis  # noqa: E402
-from .paper import GAIT_DELTA_13, WALK_TROT_BAND, REFERENCE as PAPER  # noqa: E402
+from . import analysis, figures, hysteresis  # noqa: E402
+from . import scorecard as sc  # noqa: E402
+from .paper import (GAIT_DELTA_13, NOT_MEASURED, OUTSIDE, QUANTITIES, REFERENCE as PAPER,  # noqa: E402,F401
+                    UNSETTLED, VERDICTS, WITHIN, parameter_label)
+
+scorecard = sc.scorecard
 
 LIMB_NAMES = {1: "RF (1)", 2: "LF (2)", 3: "RH (3)", 4: "LH (4)"}
-LIMB_COLORS = {1: "tab:red", 2: "tab:red", 3: "tab:blue", 4: "tab:blue"}  # fore red, hind blue (Fig. 4)
+LIMB_COLORS = figures.LIMB_COLORS  # fore red, hind blue (Fig. 4)
 
+
+# ---- the figures of earlier versions (kept for callers) --------------------------------------
 
 def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    data = figures.render(fig, "png")
     plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode()
+    return base64.b64encode(data).decode()
 
 
 def fig_delta13(events: pd.DataFrame, runs: pd.DataFrame):
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for rid, ev in events.groupby("run_id", sort=False):
-        d = analysis.delta13_series(ev)
-        lbl = rid[:8]
-        r = runs[runs["run_id"] == rid]
-        if len(r) and "initial_delta_13" in r and pd.notna(r["initial_delta_13"].iloc[0]):
-            lbl += f" (Δ13₀={r['initial_delta_13'].iloc[0]:.2f})"
-        ax.plot(d["t"], d["delta_13"], ".", ms=3, label=lbl)
-    for name, val in GAIT_DELTA_13.items():
-        ax.axhline(val, color="0.7", lw=0.8, ls="--")
-        ax.text(0, val, f" paper {name}", va="bottom", fontsize=7, color="0.4")
-    ax.set(xlabel="t [s]", ylabel="Δ13 at RH landing [rad]", ylim=(0, 2 * math.pi))
-    ax.legend(fontsize=7, loc="best")
-    return fig
+    return figures.delta13_time(events, runs)
 
 
 def fig_footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float = 2.0, title: str = ""):
-    iv = analysis.footprint_intervals(events)
-    if t_end is None:
-        t_end = float(iv["end"].max()) if len(iv) else window_s
-    iv = iv[(iv["end"] >= t_end - window_s) & (iv["start"] <= t_end)]
-    fig, ax = plt.subplots(figsize=(7, 1.8))
-    for limb in (1, 2, 3, 4):
-        s = iv[iv["limb"] == limb]
-        ax.broken_barh(list(zip(s["start"], s["end"] - s["start"])), (4.6 - limb, 0.8),
-                       color=LIMB_COLORS[limb])
-    ax.set_yticks([4 - k for k in range(4)], [LIMB_NAMES[k] for k in (1, 2, 3, 4)])
-    ax.set(xlabel="t [s]", xlim=(t_end - window_s, t_end), title=title)
-    return fig
+    return figures.footprint(events, t_end, window_s, title)
+
+
+def fig_hysteresis(events: pd.DataFrame, runs: pd.DataFrame, param: str, levels: pd.DataFrame):
+    return figures.hysteresis_diagram(events, runs, param, levels)
+
+
+def fig_return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
+    return figures.return_maps(pairs, fps, param)
+
+
+def fig_bifurcation(fps: pd.DataFrame, param: str):
+    return figures.bifurcation(fps, param)
 
 
 def fig_landing_bias(events: pd.DataFrame):
+    """Diagnostics: the landing-phase error φ_land − φ_AEP of every landing over time."""
     fig, ax = plt.subplots(figsize=(7, 3))
     for limb in (1, 2, 3, 4):
         ev = events[events["limb"] == limb]
         ax.plot(ev["t"], ev["landing_phase_error"], ".", ms=2, color=LIMB_COLORS[limb],
                 alpha=0.6 if limb in (1, 3) else 0.3, label=LIMB_NAMES[limb])
     ax.axhline(0, color="k", lw=0.6)
-    ax.set(xlabel="t [s]", ylabel="φ_land − φ_AEP [rad]")
+    ax.set(xlabel="time (s)", ylabel="φ_land − φ_AEP (rad)")
     ax.legend(fontsize=7, ncol=4)
     return fig
 
+
+def fig_bias_vs_delta(events: pd.DataFrame):
+    """Diagnostics: landing-phase error per limb against Δ13 (what pulls the gait, fore vs hind)."""
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    for limb in (1, 2, 3, 4):
+        e = events[events["limb"] == limb]
+        ax.plot(e["delta_13"], e["landing_phase_error"], ".", ms=2, alpha=0.4, color=LIMB_COLORS[limb],
+                label=LIMB_NAMES[limb])
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set(xlabel="Δ13 at the landing (rad)", ylabel="φ_land − φ_AEP (rad)", xlim=(0, 2 * math.pi))
+    ax.legend(fontsize=7, ncol=4)
+    return fig
+
+
+# ---- tables ------------------------------------------------------------------------------------
 
 def incomplete_runs(out_dir: str | Path) -> dict[str, str]:
     """The manifest's runs that have parts on disk but are not complete (a deleted or damaged part)."""
@@ -80,276 +93,416 @@ def incomplete_runs(out_dir: str | Path) -> dict[str, str]:
     return store.incomplete(store.run_ids())
 
 
-def _manifest(out_dir: Path) -> dict:
-    p = Path(out_dir) / "manifest.json"
-    return json.loads(p.read_text()) if p.is_file() else {}
+def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame], data: sc.StudyData | None = None) -> pd.DataFrame:
+    """Measured values next to the paper's, one row per paper quantity (REFERENCE), with verdicts."""
+    if data is None:
+        data = sc.StudyData(Path("."), {}, runs, pd.DataFrame(), pd.DataFrame(),
+                            levels=t.get("levels", pd.DataFrame()), transitions=t.get("transitions", pd.DataFrame()),
+                            pairs=t.get("return_map_pairs", pd.DataFrame()),
+                            fixed_points=t.get("fixed_points", pd.DataFrame()))
+        data.has_levels = len(data.levels) > 0
+        data.has_map = "fixed_points" in t
+    rows = [r for r in sc.score(data) if r.key in {q.key for q in QUANTITIES}]
+    return pd.DataFrame([{"quantity": r.quantity, "paper": r.paper, "ours": r.ours, "verdict": r.verdict}
+                         for r in rows])
 
 
-def _analysis_option(man: dict, key: str, default: float) -> float:
-    """An [analysis] option of the study (recorded in the manifest), e.g. the map's bandwidth."""
-    return float(man.get("analysis", {}).get(key, default))
-
-
-def _levels_by_run(man: dict) -> dict[str, list[dict]]:
-    return {r["run_id"]: r["config"]["info"]["levels"] for r in man.get("runs", [])
-            if r["config"].get("info", {}).get("levels")}
-
-
-def _step_size(man: dict) -> float:
-    runs = man.get("runs", [])
-    return runs[0]["config"]["step_size_s"] if runs else 1e-4
-
-
-def _fmt_range(vals) -> str:
-    vals = sorted(v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v)))
-    return f"{vals[0]:.3g}–{vals[-1]:.3g}" if vals else "not observed"
+def _study_tables(d: sc.StudyData) -> dict[str, pd.DataFrame]:
+    out: dict[str, pd.DataFrame] = {}
+    if not len(d.events) or not len(d.runs):
+        return out
+    if d.has_levels:
+        out["levels"] = d.levels
+        out["transitions"] = d.transitions
+    if d.has_map:
+        out["return_map_pairs"] = d.pairs
+        out["fixed_points"] = d.fixed_points
+    out["paper_vs_ours"] = paper_vs_ours(d.runs, out, d)
+    return out
 
 
 def study_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
     """Levels, transitions, return-map fixed points and the paper-vs-ours table, as DataFrames."""
-    out_dir = Path(out_dir)
-    store = ResultStore(out_dir)
-    runs, events = store.read("runs"), store.read("events")
-    man = _manifest(out_dir)
-    out: dict[str, pd.DataFrame] = {}
-    if not len(events) or not len(runs):
-        return out
-    lv_by_run = _levels_by_run(man)
-    levels = hysteresis.level_table(events, runs, lv_by_run, _step_size(man)) if lv_by_run else pd.DataFrame()
-    if len(levels):
-        out["levels"] = levels
-        out["transitions"] = hysteresis.detect_transitions(levels)
-    params = [c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")]
-    if "clamp_target_delta_13" in runs and runs["release_t"].notna().any() and params:
-        param = params[0]
-        pairs = hysteresis.return_map_pairs(events, runs, param)
-        out["return_map_pairs"] = pairs
-        out["fixed_points"] = hysteresis.fixed_point_table(pairs, _analysis_option(man, "bandwidth_rad", 0.15))
-    out["paper_vs_ours"] = paper_vs_ours(runs, out)
+    return _study_tables(sc.load(out_dir))
+
+
+def _gait_table(d: sc.StudyData) -> pd.DataFrame:
+    summ = d.summary
+    if len(d.runs) and len(summ):
+        keep = [c for c in ("run_id", "status", "reason", "initial_delta_13", "sim_time_s", "mean_speed_m_s")
+                if c in d.runs]
+        summ = d.runs[keep].merge(summ, on="run_id", how="left")
+    return summ
+
+
+def _tables(d: sc.StudyData, rows: list[sc.Row] | None = None) -> dict[str, pd.DataFrame]:
+    out = {"runs": d.runs}
+    if len(d.events):
+        out["gait"] = _gait_table(d)
+    out.update({k: v for k, v in _study_tables(d).items() if k != "return_map_pairs"})
+    if len(d.runs):
+        out["scorecard"] = sc.scorecard_frame(rows if rows is not None else sc.score(d))
     return out
-
-
-def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Measured values next to the paper's, from whatever this study's data can support."""
-    sweep = next((p for p in runs.get("sweep_parameter", pd.Series(dtype=str)).unique() if p), "")
-    if not sweep:
-        sweep = next((c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")), "")
-    ours: dict[str, str] = {}
-    levels = t.get("levels", pd.DataFrame())
-    fps = t.get("fixed_points", pd.DataFrame())
-    for gait in ("trot", "walk", "pace"):
-        vals = []
-        if len(levels):
-            vals += levels[(levels["settled"]) & (levels["gait"] == gait)]["delta_13"].tolist()
-        if len(fps):
-            vals += fps[(fps["stable"]) & (fps["gait"] == gait)]["delta_13"].tolist()
-        ours[f"{gait.capitalize()} Δ13"] = (f"{analysis.circ_mean(vals):.2f} rad (n = {len(vals)})" if vals
-                                            else "not observed")
-    tr = t.get("transitions", pd.DataFrame())
-    if sweep == "body.f" and "transitions" in t:
-        # The paper's trot (3.1) lies above its walk (2.7): trot -> walk is a fall of Δ13 between
-        # branches near π, walk -> trot a rise; pace-region jumps are not walk/trot transitions.
-        near = (tr["delta_before"].between(*WALK_TROT_BAND)) & (tr["delta_after"].between(*WALK_TROT_BAND)) if len(tr) else []
-        up = tr[near & (tr["direction"] == "up") & (tr["sense"] == "falls")] if len(tr) else tr
-        dn = tr[near & (tr["direction"] == "down") & (tr["sense"] == "rises")] if len(tr) else tr
-
-        def desc(x):
-            return (f"f ≈ {x['at'].mean():.2f} (Δ13 {x['delta_before'].mean():.2f} → {x['delta_after'].mean():.2f}, "
-                    f"{len(x)} run(s))") if len(x) else "not observed"
-        ours["Trot → walk as f increases"] = desc(up)
-        ours["Walk → trot as f decreases"] = desc(dn)
-        br = hysteresis.branch_values(levels, pd.concat([up, dn]))
-        for gait, key in (("Trot", "upper"), ("Walk", "lower")):
-            if br[key]:
-                ours[f"{gait} Δ13"] = (f"{analysis.circ_mean(br[key]):.2f} rad ({min(br[key]):.2f}–"
-                                       f"{max(br[key]):.2f}; the {key} branch of the f hysteresis)")
-    if sweep == "controller.beta" and "transitions" in t:
-        ours["Hysteresis in β at f = 2.6"] = "; ".join(
-            f"{r.direction}: {r.gait_before}→{r.gait_after} at β ≈ {r.at:.4f}" for r in tr.itertuples()) \
-            or "no transition"
-    if len(fps):
-        for gait in ("trot", "walk"):
-            ours[f"{gait.capitalize()} stable"] = "f " + _fmt_range(fps[(fps["stable"]) & (fps["gait"] == gait)]
-                                                                    ["value"].tolist())
-    if len(levels) and sweep == "body.f":
-        pace = levels[(levels["gait"] == "pace") & levels["settled"]]
-        if len(pace):
-            ours["Pace"] = (f"Δ13 {pace['delta_13'].min():.2f}–{pace['delta_13'].max():.2f} rad over f "
-                            f"{_fmt_range(pace['value'].tolist())}")
-    rows = [{"quantity": q, "paper": v, "ours": ours.get(q, "— (not measured by this study)")} for q, v in PAPER]
-    return pd.DataFrame(rows)
-
-
-def fig_hysteresis(events: pd.DataFrame, runs: pd.DataFrame, param: str, levels: pd.DataFrame):
-    """Δ13 at RH landings against the swept parameter, by direction, with arrows (Figs. 5a, 6):
-    the full circle on the left, the walk/trot band (2.3-3.6 rad) enlarged on the right."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.3]})
-    colors = {"up": "tab:orange", "down": "tab:purple"}
-    ev = events[(events["limb"] == 3)]
-    for ax, ylim in zip(axes, ((0, 2 * math.pi), WALK_TROT_BAND)):
-        if param in ev:
-            for rid, e in ev.groupby("run_id", sort=False):
-                r = runs[runs["run_id"] == rid].iloc[0]
-                ax.plot(e[param], e["delta_13"], ".", ms=2, alpha=0.3, color=colors.get(r.get("direction"), "0.5"))
-        if len(levels):
-            for (rid, direction), lv in levels[~levels["settle"]].groupby(["run_id", "direction"], sort=False):
-                lv = lv.sort_values("level")
-                c = colors.get(direction, "0.3")
-                ax.plot(lv["value"], lv["delta_13"], "-", color=c, lw=1)
-                x, y = lv["value"].to_numpy(), lv["delta_13"].to_numpy()
-                for k in range(0, len(x) - 1, max(1, len(x) // 4)):
-                    ax.annotate("", xy=(x[k + 1], y[k + 1]), xytext=(x[k], y[k]),
-                                arrowprops=dict(arrowstyle="->", color=c, lw=1.2))
-        for name, val in GAIT_DELTA_13.items():
-            if ylim[0] <= val <= ylim[1]:
-                ax.axhline(val, color="0.75", lw=0.7, ls="--")
-                ax.text(ax.get_xlim()[0], val, f" paper {name}", va="bottom", fontsize=7, color="0.4")
-        ax.set(xlabel=param, ylabel="Δ13 at RH landing [rad]", ylim=ylim)
-    for d, c in colors.items():
-        axes[1].plot([], [], "-", color=c, label=f"{param} {d} (level means)")
-    axes[1].legend(fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-def fig_return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
-    """Δ13_{n+1} against Δ13_n per swept value, fixed points filled (stable) or open (Fig. 7a)."""
-    values = sorted(pairs["value"].dropna().unique())
-    n = max(1, len(values))
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.1 * rows), squeeze=False)
-    for k, v in enumerate(values):
-        ax = axes[k // cols][k % cols]
-        p = pairs[pairs["value"] == v]
-        ax.plot(p["x"], p["y"], ".", ms=3, alpha=0.6)
-        ax.plot([0, 2 * math.pi], [0, 2 * math.pi], "k-", lw=0.6)
-        f = fps[fps["value"] == v] if len(fps) else fps
-        for r in f.itertuples():
-            ax.plot(r.delta_13, r.delta_13, "o", ms=7, mfc="k" if r.stable else "w", mec="k")
-        ax.set(title=f"{param} = {v:g}", xlim=(0, 2 * math.pi), ylim=(0, 2 * math.pi), xlabel="Δ13_n",
-               ylabel="Δ13_n+1")
-    for k in range(n, rows * cols):
-        axes[k // cols][k % cols].axis("off")
-    fig.tight_layout()
-    return fig
-
-
-def fig_bifurcation(fps: pd.DataFrame, param: str):
-    """Stable (filled) and unstable (open) fixed points against the swept parameter (Fig. 7b)."""
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    for stable, m in ((True, "k"), (False, "w")):
-        f = fps[fps["stable"] == stable]
-        ax.plot(f["value"], f["delta_13"], "o", mfc=m, mec="k", label="stable" if stable else "unstable")
-    ax.set(xlabel=param, ylabel="fixed point Δ13* [rad]", ylim=(0, 2 * math.pi))
-    ax.legend(fontsize=8)
-    return fig
-
-
-def fig_bias_vs_delta(events: pd.DataFrame):
-    """Landing-phase bias per limb against Δ13: what pulls the gait (fore vs hind)."""
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    for limb in (1, 2, 3, 4):
-        e = events[events["limb"] == limb]
-        ax.plot(e["delta_13"], e["landing_phase_error"], ".", ms=2, alpha=0.4, color=LIMB_COLORS[limb],
-                label=LIMB_NAMES[limb])
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set(xlabel="Δ13 at the landing [rad]", ylabel="φ_land − φ_AEP [rad]", xlim=(0, 2 * math.pi))
-    ax.legend(fontsize=7, ncol=4)
-    return fig
 
 
 def tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
-    """The report's tables as DataFrames (for use from Python)."""
-    store = ResultStore(out_dir)
-    runs = store.read("runs")
-    events = store.read("events")
-    out = {"runs": runs}
-    if len(events):
-        man = _manifest(out_dir)
-        summ = analysis.gait_summary(events, n_strides=int(_analysis_option(man, "n_strides", 10)),
-                                     tol=_analysis_option(man, "tol_rad", 0.05),
-                                     skip_s=_analysis_option(man, "skip_s", 0.0))
-        if len(runs):
-            keep = [c for c in ("run_id", "status", "reason", "initial_delta_13", "sim_time_s", "mean_speed_m_s")
-                    if c in runs]
-            summ = runs[keep].merge(summ, on="run_id", how="left")
-        out["gait"] = summ
-    out.update({k: v for k, v in study_tables(out_dir).items() if k != "return_map_pairs"})
-    return out
+    """The report's tables as DataFrames with their raw column names (for use from Python):
+    runs, gait, levels, transitions, fixed_points, paper_vs_ours and scorecard, as the study has them."""
+    return _tables(sc.load(out_dir))
 
 
-def write_report(out_dir: str | Path, path: str | Path | None = None) -> Path:
+# ---- human tables: headers with units, for the report and the CSV files -------------------------
+
+_HEADERS = {
+    "run_id": "run", "status": "status", "reason": "reason", "initial_delta_13": "initial Δ13 (rad)",
+    "sim_time_s": "simulated time (s)", "wall_time_s": "wall time (s)", "mean_speed_m_s": "mean speed (m/s)",
+    "distance_m": "distance (m)", "delta_13": "Δ13 (rad)", "spread": "spread (rad)", "converged": "settled",
+    "gait": "gait", "landings_limb3": "landings of RH", "duty_factor": "duty factor",
+    "stride_frequency_hz": "stride frequency (Hz)", "direction": "ramp", "level": "level",
+    "settle": "settling level", "t_end": "level ends at (s)", "settled": "settled",
+    "delta_before": "Δ13 before (rad)", "delta_after": "Δ13 after (rad)", "jump": "jump (rad)",
+    "sense": "Δ13 change", "gait_before": "gait before", "gait_after": "gait after", "slope": "slope P′",
+    "slope_se": "σ of slope", "points": "points", "stable": "stable", "ambiguous": "ambiguous",
+    "sweep_parameter": "swept parameter", "clamp_target_delta_13": "clamp target Δ13 (rad)",
+    "release_t": "released at (s)", "nested_parameter": "body parameter", "nested_value": "body value",
+    "quantity": "quantity", "paper": "paper", "ours": "ours", "verdict": "verdict",
+}
+_RAD = {"initial_delta_13", "delta_13", "spread", "delta_before", "delta_after", "jump", "clamp_target_delta_13"}
+
+#: name: (title, columns to show, in order)
+TABLES = {
+    "transitions": ("Transitions", ["run_id", "direction", "from_value", "to_value", "at", "delta_before",
+                                    "delta_after", "jump", "gait_before", "gait_after"]),
+    "fixed_points": ("Fixed points of the return maps", ["value", "delta_13", "slope", "slope_se", "points",
+                                                         "stable", "ambiguous", "gait"]),
+    "gait": ("Runs and gaits", ["run_id", "status", "initial_delta_13", "sim_time_s", "landings_limb3", "delta_13",
+                                "spread", "converged", "gait", "duty_factor", "stride_frequency_hz",
+                                "mean_speed_m_s", "reason"]),
+    "levels": ("Dwell levels of the ramps", ["run_id", "direction", "initial_delta_13", "level", "settle", "value",
+                                             "t_end", "delta_13", "spread", "settled", "gait"]),
+    "runs": ("Runs", ["run_id", "status", "direction", "initial_delta_13", "clamp_target_delta_13", "release_t",
+                      "nested_parameter", "nested_value", "sim_time_s", "wall_time_s", "distance_m", "reason"]),
+}
+COLLAPSE_ROWS = 12
+
+
+def human_table(name: str, df: pd.DataFrame, sweep: str = "") -> pd.DataFrame:
+    """The table as the report shows it: chosen columns, human headers with units."""
+    cols = TABLES.get(name, (name, list(df.columns)))[1]
+    cols = [c for c in cols if c in df.columns]
+    if name == "runs":
+        cols += [c for c in df.columns if c.startswith("sweep.")]
+        if "nested_parameter" in df and not df["nested_parameter"].fillna("").astype(str).str.len().any():
+            cols = [c for c in cols if c not in ("nested_parameter", "nested_value")]
+        for c in ("direction", "clamp_target_delta_13", "release_t", "nested_value", "initial_delta_13"):
+            if c in cols and (df[c].isna() | (df[c].astype(str) == "")).all():
+                cols.remove(c)
+    out = df[cols].copy()
+    if name == "levels" and "settle" in out:
+        out["settle"] = out["settle"].map({True: "settling", False: ""})
+    label = parameter_label(sweep) if sweep else "value"
+    ren = dict(_HEADERS)
+    ren.update({"value": label, "from_value": f"from {label}", "to_value": f"to {label}",
+                "at": f"transition at {label}"})
+    ren.update({c: parameter_label(c[len("sweep."):]) for c in cols if c.startswith("sweep.")})
+    if name == "levels":
+        ren["settle"] = "level kind"
+    return out.rename(columns=ren)
+
+
+def _cell(v, col: str) -> tuple[str, bool]:
+    """(html text, numeric?) of one value."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "", False
+    if isinstance(v, bool) or (hasattr(v, "dtype") and str(getattr(v, "dtype", "")) == "bool"):
+        return ("yes" if v else "no"), False
+    if isinstance(v, (int,)) and not isinstance(v, bool):
+        return str(v), True
+    if isinstance(v, float):
+        return (f"{v:.3f}" if "(rad)" in col else f"{v:.4g}"), True
+    try:
+        import numpy as np
+        if isinstance(v, np.integer):
+            return str(int(v)), True
+        if isinstance(v, np.floating):
+            return _cell(float(v), col)
+        if isinstance(v, np.bool_):
+            return ("yes" if v else "no"), False
+    except ImportError:  # pragma: no cover
+        pass
+    return html.escape(str(v)), False
+
+
+def _html_table(df: pd.DataFrame, cls: str = "t", row_class=None) -> str:
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+    body = []
+    for k, (_, r) in enumerate(df.iterrows()):
+        cells = []
+        for c in df.columns:
+            v = r[c]
+            if c == "run" and isinstance(v, str) and len(v) > 8:
+                cells.append(f"<td><code title='{html.escape(v)}'>{html.escape(v[:8])}</code></td>")
+                continue
+            if c == "verdict":
+                cells.append(f"<td>{_verdict_badge(str(v))}</td>")
+                continue
+            t, num = _cell(v, str(c))
+            cls = " class='num'" if num else (" class='txt'" if len(t) > 24 else "")
+            cells.append(f"<td{cls}>{t}</td>")
+        rc = row_class(r) if row_class else ""
+        body.append(f"<tr{f' class={chr(39)}{rc}{chr(39)}' if rc else ''}>" + "".join(cells) + "</tr>")
+    return (f"<div class='wrap'><table class='{cls}'><thead><tr>{head}</tr></thead><tbody>" + "".join(body)
+            + "</tbody></table></div>")
+
+
+def _vclass(v: str) -> str:
+    return {WITHIN: "within", OUTSIDE: "outside", UNSETTLED: "unsettled", NOT_MEASURED: "na"}.get(v, "na")
+
+
+def _verdict_badge(v: str) -> str:
+    return f"<span class='verdict v-{_vclass(v)}'>{html.escape(v)}</span>"
+
+
+# ---- building a report -------------------------------------------------------------------------
+
+CSS = """
+:root{--ok:#1a7f37;--bad:#b42318;--warn:#9a6700;--na:#6e7781;--line:#d8dee4}
+*{box-sizing:border-box}
+body{font-family:"DejaVu Sans",system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;max-width:1180px;
+margin:0 auto;padding:16px 20px 40px;color:#1f2328;line-height:1.45;font-size:15px}
+h1{font-size:1.6em;margin:.2em 0 .1em}h2{font-size:1.25em;margin:1.6em 0 .5em;border-bottom:1px solid var(--line)}
+h3{font-size:1.05em;margin:1.2em 0 .4em}
+.card{border:1px solid #d0d7de;border-radius:8px;padding:12px 18px;margin:12px 0;background:#f6f8fa}
+.card h2{margin-top:.3em;border:0}
+dl.meta{display:grid;grid-template-columns:max-content minmax(0,1fr);gap:2px 14px;margin:.4em 0;font-size:92%}
+dl.meta dt{color:#57606a}dl.meta dd{margin:0;overflow-wrap:anywhere}
+ul.findings li{margin:.15em 0}ul.health li.warn{color:var(--bad)}
+.wrap{max-width:100%;overflow-x:auto}
+table{border-collapse:collapse;width:100%;font-size:88%}
+th,td{padding:3px 7px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top;overflow-wrap:break-word}
+td.txt{overflow-wrap:anywhere;min-width:8em}
+th{background:#f6f8fa;font-weight:600}
+td.num{text-align:right;font-variant-numeric:tabular-nums}
+table.score td:nth-child(1){width:17%}table.score td:nth-child(2){width:15%}table.score td:nth-child(4){width:11%}
+tr.na td{color:var(--na)}
+.verdict{font-weight:600;white-space:nowrap;padding:1px 7px;border-radius:10px;font-size:92%;display:inline-block}
+.v-within{color:#fff;background:var(--ok)}.v-outside{color:#fff;background:var(--bad)}
+.v-unsettled{color:#fff;background:var(--warn)}.v-na{color:var(--na);border:1px solid var(--na)}
+figure{margin:18px 0}img{max-width:100%;height:auto;display:block}
+figcaption{font-size:92%;color:#424a53;margin-top:4px}
+details{margin:.4em 0}details summary{cursor:pointer;color:#0969da}
+a{color:#0969da}code{font-size:92%}td code{white-space:nowrap}.small{font-size:88%;color:#57606a}
+"""
+
+
+def _page(title: str, body: str) -> str:
+    return ("<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+            "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+            "<link rel='icon' href='data:,'>"
+            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>{body}</body></html>")
+
+
+class Report:
+    """A study folder's report, built once, written as HTML and/or Markdown."""
+
+    def __init__(self, out_dir: str | Path):
+        self.out_dir = Path(out_dir)
+        self.d = sc.load(self.out_dir)
+        if not len(self.d.runs):
+            raise FileNotFoundError(f"{self.out_dir}: no completed runs (no parts/*/run.json)")
+        self.rows = sc.score(self.d)
+        self.headline = sc.headline(self.d, self.rows)
+        self.tables = _tables(self.d, self.rows)
+        self._figs: list[tuple[figures.Figure, dict[str, bytes]]] | None = None
+
+    def write_assets(self, folder: Path) -> list[tuple[figures.Figure, dict[str, bytes]]]:
+        """figures/*.svg|png and tables/*.csv under ``folder``."""
+        if self._figs is None:
+            self._figs = []
+            for f in figures.study_figures(self.d):
+                self._figs.append((f, figures.save(f, folder / "figures")))
+        tdir = folder / "tables"
+        tdir.mkdir(parents=True, exist_ok=True)
+        for name, df in self.tables.items():
+            if name == "paper_vs_ours":
+                continue
+            human_table(name, df, self.d.sweep).to_csv(tdir / f"{name}.csv", index=False)
+        return self._figs
+
+    # -- HTML ------------------------------------------------------------------------------------
+    def _headline_html(self) -> str:
+        h = self.headline
+        st = h.study
+        meta = [("study file", st["file"] or "—"), ("kind", st["kind"] + (f", sweeping {st['swept']}"
+                                                                          if st["swept"] else "")),
+                ("variant", st["variant"]), ("git commit", st["git commit"]), ("FMUs", st["FMUs"]),
+                ("settling rule", st["analysis"])]
+        if st["description"]:
+            meta.insert(0, ("question", st["description"]))
+        dl = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in meta)
+        find = "".join(f"<li>{html.escape(s)}</li>" for s in h.findings)
+        first_warns = bool(h.failed or self.d.incomplete)
+        health = "".join(f"<li{' class=warn' if (k > 0 or first_warns) else ''}>{html.escape(s)}</li>"
+                         for k, s in enumerate(h.health))
+        counts = " ".join(f"{_verdict_badge(v)}&nbsp;{h.status[v]}" for v in VERDICTS if h.status.get(v))
+        return (f"<section class='card' id='headline'><h1>{html.escape(st['name'])}</h1>"
+                f"<dl class='meta'>{dl}</dl><h2>What it found</h2><ul class='findings'>{find}</ul>"
+                f"<h2>Run health</h2><ul class='health'>{health}</ul>"
+                f"<p class='small'>Scorecard: {counts}</p></section>")
+
+    def _scorecard_html(self) -> str:
+        df = sc.scorecard_frame(self.rows)
+        order = {v: k for k, v in enumerate(VERDICTS)}
+        measured = df[df["verdict"] != NOT_MEASURED]
+        nm = df[df["verdict"] == NOT_MEASURED]
+        show = pd.concat([measured.iloc[measured["verdict"].map(order).argsort(kind="stable")], nm])
+        show = show[["quantity", "paper", "ours", "verdict"]].rename(columns=str.capitalize)
+        show = show.rename(columns={"Verdict": "verdict"})
+        t = _html_table(show, "t score", lambda r: "na" if r["verdict"] == NOT_MEASURED else "")
+        tol = "; ".join(f"{q.label}: ± {q.target[1]:g}{(' ' + q.unit) if q.unit else ''}" for q in QUANTITIES
+                        if q.target[1])
+        return (f"<section id='scorecard'><h2>Scorecard: the paper against ours</h2>{t}"
+                f"<p class='small'>Verdicts: <b>within tolerance</b> / <b>outside</b> the paper's value ± its "
+                f"tolerance ({html.escape(tol)}); <b>unsettled</b>: Δ13 has not settled by the study's rule, so no "
+                f"verdict; <b>not measured</b>: this study's data cannot say. Tolerances: quadruped/paper.py "
+                f"TARGETS. CSV: <a href='tables/scorecard.csv'>tables/scorecard.csv</a></p></section>")
+
+    def _figures_html(self, figs) -> str:
+        parts = ["<section id='figures'><h2>Figures</h2>"]
+        for k, (f, data) in enumerate(figs, 1):
+            b64 = base64.b64encode(data["png"]).decode()
+            ref = f" ({html.escape(f.paper)} of the paper)" if f.paper else ""
+            parts.append(f"<figure id='fig-{html.escape(f.name)}'><img alt='{html.escape(f.title)}' "
+                         f"src='data:image/png;base64,{b64}'><figcaption><b>Figure {k}</b>{ref}. "
+                         f"{html.escape(f.title)}. Files: <a href='figures/{f.name}.svg'>SVG</a>, "
+                         f"<a href='figures/{f.name}.png'>PNG</a></figcaption></figure>")
+        if not figs:
+            parts.append("<p>No figure: the runs recorded no landing.</p>")
+        parts.append("</section>")
+        return "".join(parts)
+
+    def _tables_html(self) -> str:
+        parts = ["<section id='tables'><h2>Tables</h2>"]
+        for name in ("transitions", "fixed_points", "gait", "levels", "runs"):
+            df = self.tables.get(name)
+            if df is None or (not len(df) and name not in ("transitions", "fixed_points")):
+                continue
+            title = TABLES[name][0]
+            h = human_table(name, df, self.d.sweep)
+            csv = f" <a class='small' href='tables/{name}.csv'>CSV</a>"
+            if not len(h):
+                parts.append(f"<h3 id='table-{name}'>{title}</h3><p>None detected.{csv}</p>")
+                continue
+            t = _html_table(h)
+            if len(h) > COLLAPSE_ROWS:
+                parts.append(f"<h3 id='table-{name}'>{title}</h3><details><summary>{len(h)} rows</summary>{t}"
+                             f"</details><p>{csv}</p>")
+            else:
+                parts.append(f"<h3 id='table-{name}'>{title}</h3>{t}<p>{csv}</p>")
+        parts.append("</section>")
+        return "".join(parts)
+
+    def html(self, folder: Path) -> str:
+        figs = self.write_assets(folder)
+        versions = self.d.manifest.get("versions", {})
+        foot = ("<p class='small'>Written by <code>cosim report</code> from "
+                f"<code>{html.escape(str(self.out_dir))}</code>"
+                + (("; " + ", ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in versions.items()))
+                   if isinstance(versions, dict) else "") + ".</p>")
+        body = (self._headline_html() + self._scorecard_html() + self._figures_html(figs) + self._tables_html()
+                + foot)
+        return _page(f"{self.d.name}: cosim report", body)
+
+    # -- Markdown --------------------------------------------------------------------------------
+    def markdown(self, folder: Path) -> str:
+        figs = self.write_assets(folder)
+        h = self.headline
+        st = h.study
+        lines = [f"# {st['name']}", ""]
+        if st["description"]:
+            lines += [f"*{st['description']}*", ""]
+        lines += [f"- study file: `{st['file']}`; kind: {st['kind']}" + (f" ({st['swept']})" if st["swept"] else "")
+                  + f"; variant: {st['variant']}", f"- git commit: `{st['git commit']}`", f"- FMUs: {st['FMUs']}",
+                  f"- settling rule: {st['analysis']}", "", "## What it found", ""]
+        lines += [f"- {s}" for s in h.findings]
+        lines += ["", "## Run health", ""] + [f"- {s}" for s in h.health]
+        lines += ["", "## Scorecard", "", "| quantity | paper | ours | verdict |", "|---|---|---|---|"]
+        for r in sorted(self.rows, key=lambda r: r.verdict == NOT_MEASURED):
+            cells = [r.quantity, r.paper, r.ours, f"**{r.verdict}**" if r.verdict != NOT_MEASURED else r.verdict]
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines += ["", "## Figures", "", "| # | figure | paper | files |", "|---|---|---|---|"]
+        for k, (f, _) in enumerate(figs, 1):
+            lines.append(f"| {k} | {f.title} | {f.paper} | [SVG](figures/{f.name}.svg), [PNG](figures/{f.name}.png) |")
+        lines += ["", "Tables as CSV: " + ", ".join(f"[{n}](tables/{n}.csv)" for n in self.tables
+                                                     if n != "paper_vs_ours"), ""]
+        return "\n".join(lines)
+
+
+def write_report(out_dir: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
+    """Write DIR/report.html (or report.md with ``format="md"``), with figures/ and tables/ beside it."""
     out_dir = Path(out_dir)
-    store = ResultStore(out_dir)
-    runs = store.read("runs")
-    if not len(runs):
-        raise FileNotFoundError(f"{out_dir}: no completed runs (no parts/*/run.parquet)")
-    events = store.read("events")
-    man = _manifest(out_dir)
-    st = study_tables(out_dir)
-    figs = []
-    if len(events):
-        sweep = next((p for p in runs.get("sweep_parameter", pd.Series(dtype=str)).unique() if p), "")
-        params = [c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")]
-        if sweep:
-            figs.append((f"Hysteresis diagram: Δ13 against {sweep} (cf. Figs. 5a, 6)",
-                         _png(fig_hysteresis(events, runs, sweep, st.get("levels", pd.DataFrame())))))
-            tr = st.get("transitions", pd.DataFrame())
-            if len(tr):
-                r = tr.iloc[0]
-                lv = st["levels"]
-                t_jump = float(lv[(lv["run_id"] == r["run_id"]) & (lv["value"] == r["from_value"])]["t_end"].iloc[0])
-                ev = events[events["run_id"] == r["run_id"]]
-                figs.append((f"Footprint diagram across the transition at {sweep} ≈ {r['at']:.3g} "
-                             f"(Δ13 {r['delta_before']:.2f} → {r['delta_after']:.2f}; cf. Fig. 5b)",
-                             _png(fig_footprint(ev, t_end=t_jump + 2.0, window_s=4.0))))
-        if "fixed_points" in st:
-            param = params[0]
-            figs.append(("Return maps Δ13_n → Δ13_n+1 (cf. Fig. 7a)",
-                         _png(fig_return_maps(st["return_map_pairs"], st["fixed_points"], param))))
-            if len(st["fixed_points"]):
-                figs.append(("Stable and unstable gaits against the parameter (cf. Fig. 7b)",
-                             _png(fig_bifurcation(st["fixed_points"], param))))
-        if not sweep and "fixed_points" not in st:
-            figs.append(("Δ13 at each landing of the right hindlimb (cf. Figs. 5-7)",
-                         _png(fig_delta13(events, runs))))
-            for rid, ev in list(events.groupby("run_id", sort=False))[:4]:
-                figs.append((f"Footprint diagram, last 2 s, run {rid[:8]} (cf. Figs. 4, 5b)",
-                             _png(fig_footprint(ev))))
-                figs.append((f"Landing-phase bias φ_land − φ_AEP, run {rid[:8]}", _png(fig_landing_bias(ev))))
-        figs.append(("Landing-phase bias against Δ13, all runs (fore red, hind blue)",
-                     _png(fig_bias_vs_delta(events))))
-    tabs = tables(out_dir)
-    order = ["paper_vs_ours", "transitions", "fixed_points", "gait", "levels", "runs"]
-    parts = [f"<h1>{html.escape(man.get('study_file', str(out_dir)))}</h1>",
-             f"<p>git {html.escape(str(man.get('git_commit', '?')))}; FMUs "
-             + ", ".join(f"{html.escape(v.get('unit', '?'))} {html.escape(Path(v.get('path', '?')).name)} sha256 "
-                         f"{html.escape(k[:16])}" for k, v in man.get('fmus', {}).items())
-             + f"; {len(runs)} run(s), "
-             f"{int((runs['status'] == 'ok').sum())} ok</p>"]
-    missing = incomplete_runs(out_dir)
-    if missing:
-        parts.append("<p><b>Left out, incomplete:</b> " + "; ".join(
-            f"run {html.escape(r)} ({html.escape(w)})" for r, w in missing.items())
-            + ". Rerun the study to recompute them.</p>")
-    for name in order:
-        df = tabs.get(name)
-        if df is None:
+    rep = Report(out_dir)
+    if format not in ("html", "md"):
+        raise ValueError(f"report format {format!r}: choose html or md")
+    path = Path(path) if path else out_dir / f"report.{format}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(rep.html(path.parent) if format == "html" else rep.markdown(path.parent), encoding="utf-8")
+    return path
+
+
+# ---- many studies: an index --------------------------------------------------------------------
+
+def study_folders(root: str | Path) -> list[Path]:
+    """The study folders (with a manifest.json) directly under ``root``, by name."""
+    root = Path(root)
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / "manifest.json").is_file())
+
+
+def write_index(root: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
+    """Write every study folder's report under ``root`` and ROOT/index.html linking them with their
+    headlines and scorecard status. A folder whose report cannot be written is listed with why."""
+    root = Path(root)
+    path = Path(path) if path else root / ("index.html" if format == "html" else "index.md")
+    entries = []
+    for folder in study_folders(root):
+        try:
+            rep = Report(folder)
+            target = folder / f"report.{format}"
+            target.write_text(rep.html(folder) if format == "html" else rep.markdown(folder), encoding="utf-8")
+            entries.append((folder, target, rep.headline, rep.rows, None))
+        except Exception as e:  # one broken folder must not hide the others
+            entries.append((folder, None, None, None, f"{type(e).__name__}: {e}"))
+    if format == "md":
+        lines = [f"# Studies in {root}", ""]
+        for folder, target, h, rows, err in entries:
+            if err:
+                lines += [f"## {folder.name}", "", f"- no report: {err}", ""]
+                continue
+            counts = ", ".join(f"{h.status[v]} {v}" for v in VERDICTS if h.status.get(v))
+            lines += [f"## [{h.study['name']}]({target.relative_to(path.parent).as_posix()})", "",
+                      f"- {h.study['kind']}, {h.study['variant']}; {h.health[0]}; scorecard: {counts}", ""]
+            lines += [f"- {s}" for s in h.findings] + [""]
+        path.write_text("\n".join(lines), encoding="utf-8")
+        return path
+    cards = [f"<h1>Studies in {html.escape(str(root))}</h1><p class='small'>{len(entries)} study folder(s); each "
+             f"links to its report.</p>"]
+    for folder, target, h, rows, err in entries:
+        if err:
+            cards.append(f"<section class='card study'><h2>{html.escape(folder.name)}</h2>"
+                         f"<p class='warn'>No report: {html.escape(err)}</p></section>")
             continue
-        if name == "runs":
-            keep = [c for c in ("run_id", "status", "reason", "direction", "initial_delta_13", "sweep_parameter",
-                                "clamp_target_delta_13", "nested_parameter", "nested_value", "sim_time_s",
-                                "wall_time_s", "distance_m", "mean_speed_m_s") if c in df]
-            df = df[keep + [c for c in df.columns if c.startswith("sweep.")]]
-        parts.append(f"<h2>{html.escape(name)}</h2>" + df.to_html(index=False, float_format=lambda x: f"{x:.4g}",
-                                                                 border=0, classes="t"))
-    for title, b64 in figs:
-        parts.append(f"<h2>{html.escape(title)}</h2><img src='data:image/png;base64,{b64}'/>")
-    doc = ("<!doctype html><html><head><meta charset='utf-8'><title>cosim report</title><style>"
-           "body{font-family:sans-serif;max-width:64em;margin:auto}table.t{border-collapse:collapse;font-size:80%}"
-           "table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}img{max-width:100%}</style></head>"
-           "<body>" + "\n".join(parts) + "</body></html>")
-    path = Path(path) if path else out_dir / "report.html"
-    path.write_text(doc)
+        rel = target.relative_to(path.parent).as_posix()
+        counts = " ".join(f"{_verdict_badge(v)}&nbsp;{h.status[v]}" for v in VERDICTS if h.status.get(v))
+        measured = [r for r in rows if r.verdict != NOT_MEASURED]
+        score = "".join(f"<li>{_verdict_badge(r.verdict)} {html.escape(r.quantity)}: {html.escape(r.ours)}</li>"
+                        for r in measured)
+        find = "".join(f"<li>{html.escape(s)}</li>" for s in h.findings)
+        cards.append(f"<section class='card study'><h2><a href='{html.escape(rel)}'>{html.escape(h.study['name'])}"
+                     f"</a> <span class='small'>{html.escape(h.study['kind'])}, {html.escape(h.study['variant'])}; "
+                     f"<code>{html.escape(h.study['file'])}</code></span></h2>"
+                     f"<p class='small'>{html.escape('; '.join(h.health[:1]))}. Scorecard: {counts}</p>"
+                     f"<ul class='findings'>{find}</ul>"
+                     + (f"<details><summary>measured quantities</summary><ul>{score}</ul></details>" if score else "")
+                     + "</section>")
+    path.write_text(_page(f"cosim studies in {root}", "".join(cards)), encoding="utf-8")
     return path
