@@ -128,10 +128,20 @@ def cmd_status(a) -> int:
 
 
 def cmd_report(a) -> int:
-    from .report import incomplete_runs, write_report
+    from .report import incomplete_runs, study_folders, write_index, write_report
     from cosim.results import read_manifest
+    d = Path(a.dir)
+    if not (d / "manifest.json").exists() and d.is_dir() and study_folders(d):
+        # a folder of study folders: every study's report and an index linking them
+        path = write_index(d, a.output, a.format)
+        for sub in study_folders(d):
+            for rid, why in incomplete_runs(sub).items():
+                print(f"cosim: warning: {sub.name}: run {rid} is incomplete ({why}) and left out of the report; "
+                      f"rerun the study to recompute it", file=sys.stderr)
+        print(path)
+        return EXIT_OK
     read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
-    path = write_report(a.dir, a.output)
+    path = write_report(a.dir, a.output, a.format)
     for rid, why in incomplete_runs(a.dir).items():
         print(f"cosim: warning: run {rid} is incomplete ({why}) and left out of the report; rerun the study "
               f"to recompute it", file=sys.stderr)
@@ -196,10 +206,16 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--all", action="store_true", help="build every built-in controller")
     b.add_argument("--out", help="output folder (default fmus/)")
     b.set_defaults(fn=cmd_fmu_build)
-    rp = sub.add_parser("report", help="write an HTML report of an output folder",
-                        description="Write a self-contained HTML report (figures and tables).")
-    rp.add_argument("dir")
-    rp.add_argument("--output", help="HTML path (default DIR/report.html)")
+    rp = sub.add_parser("report", help="write the report of an output folder (or an index of many)",
+                        description="Write a self-contained HTML report of a study folder: a headline, the "
+                                    "scorecard against the paper, the paper's figures, the tables; figures also "
+                                    "as DIR/figures/*.svg|png, tables as DIR/tables/*.csv. Given a folder of "
+                                    "study folders, write each one's report and DIR/index.html linking them.")
+    rp.add_argument("dir", help="a study's output folder (with manifest.json), or a folder of them")
+    rp.add_argument("--format", choices=["html", "md"], default="html",
+                    help="html (default): report.html; md: report.md, a Markdown summary (headline, scorecard, "
+                         "table of figures)")
+    rp.add_argument("--output", help="report path (default DIR/report.html, DIR/report.md, or DIR/index.html)")
     rp.set_defaults(fn=cmd_report)
     return p
 

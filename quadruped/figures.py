@@ -210,7 +210,9 @@ def return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
     values = sorted(pairs["value"].dropna().unique()) or [None]
     cols = min(len(values), 3)
     rows = math.ceil(len(values) / cols)
-    fig, axes = _new(rows, cols, figsize=(3.4 * cols + 0.4, 3.3 * rows + 0.3), squeeze=False)
+    w = max(3.4 * cols + 0.4, 6.0)
+    fig, axes = _new(rows, cols, figsize=(w, max(3.3 * rows + 0.3, w / cols * 0.95 if cols == 1 else 0)),
+                     squeeze=False)
     lo, hi = WALK_TROT_BAND
     if len(pairs):
         lo = min(lo, float(pairs["x"].quantile(0.02)))
@@ -297,7 +299,7 @@ def nested_diagrams(events: pd.DataFrame, runs: pd.DataFrame, levels: pd.DataFra
     keys = [(p, v) for (p, v), _ in runs.groupby(["nested_parameter", "nested_value"], sort=True)]
     cols = min(len(keys), 3)
     rows = math.ceil(len(keys) / cols)
-    fig, axes = _new(rows, cols, figsize=(3.5 * cols + 0.6, 3.1 * rows + 0.3), squeeze=False)
+    fig, axes = _new(rows, cols, figsize=(max(3.5 * cols + 0.6, 6.0), 3.1 * rows + 0.6), squeeze=False)
     for k, (p, v) in enumerate(keys):
         ax = axes[k // cols][k % cols]
         ids = set(runs[(runs["nested_parameter"] == p) & (runs["nested_value"] == v)]["run_id"])
@@ -338,7 +340,8 @@ def study_figures(d) -> list[Figure]:
             out.append(Figure("fig8_transition_f", "The transition f against the body parameters: trot → walk "
                               "going up, walk → trot going down", transitions_vs_body(runs, d.transitions,
                                                                                       d.levels, sweep), "Fig. 8"))
-            out.append(Figure("fig8_hysteresis", f"{D13} against {parameter_label(sweep)} for each body",
+            out.append(Figure("fig8_hysteresis", f"Δ13 at RH touchdown against {parameter_label(sweep)} for each "
+                              f"body",
                               nested_diagrams(ev, runs, d.levels, sweep), "Fig. 8a-c"))
         else:
             out.append(Figure(f"delta13_vs_{sweep.split('.')[-1]}",

@@ -194,6 +194,9 @@ def human_table(name: str, df: pd.DataFrame, sweep: str = "") -> pd.DataFrame:
         cols += [c for c in df.columns if c.startswith("sweep.")]
         if "nested_parameter" in df and not df["nested_parameter"].fillna("").astype(str).str.len().any():
             cols = [c for c in cols if c not in ("nested_parameter", "nested_value")]
+        nested = {str(x) for x in df.get("nested_parameter", pd.Series(dtype=str)).dropna().unique() if x}
+        if nested and all(f"sweep.{x}" in df for x in nested):   # the body value is already a sweep.* column
+            cols = [c for c in cols if c not in ("nested_parameter", "nested_value")]
         for c in ("direction", "clamp_target_delta_13", "release_t", "nested_value", "initial_delta_13"):
             if c in cols and (df[c].isna() | (df[c].astype(str) == "")).all():
                 cols.remove(c)
@@ -388,6 +391,12 @@ class Report:
             if df is None or (not len(df) and name not in ("transitions", "fixed_points")):
                 continue
             title = TABLES[name][0]
+            if name == "gait":
+                # a run's own gait is the model's only for free runs (not ramps, not clamped maps)
+                free = set(self.d.free_runs()["run_id"]) if len(self.d.runs) else set()
+                df = df[df["run_id"].isin(free)]
+                if not len(df):
+                    continue
             h = human_table(name, df, self.d.sweep)
             csv = f" <a class='small' href='tables/{name}.csv'>CSV</a>"
             if not len(h):
@@ -395,7 +404,7 @@ class Report:
                 continue
             t = _html_table(h)
             if len(h) > COLLAPSE_ROWS:
-                parts.append(f"<h3 id='table-{name}'>{title}</h3><details><summary>{len(h)} rows</summary>{t}"
+                parts.append(f"<h3 id='table-{name}'>{title}</h3><details><summary>{len(h)} row{'s' if len(h) != 1 else ''}</summary>{t}"
                              f"</details><p>{csv}</p>")
             else:
                 parts.append(f"<h3 id='table-{name}'>{title}</h3>{t}<p>{csv}</p>")

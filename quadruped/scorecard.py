@@ -614,6 +614,19 @@ def health_lines(d: StudyData) -> tuple[list[str], int, int]:
     return lines, ok, len(failed)
 
 
+def _own_quantities(d: StudyData) -> set[str]:
+    """The quantities a study of this kind is meant to measure."""
+    if d.nested_parameters:
+        return {FIG8.key}
+    if d.has_map:
+        return {"trot_stable_f", "walk_stable_f"}
+    if d.has_levels and d.sweep == "body.f":
+        return {"trot_to_walk_f", "walk_to_trot_f"}
+    if d.has_levels and d.sweep == "controller.beta":
+        return {"beta_hysteresis"}
+    return set()
+
+
 def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     rows = score(d) if rows is None else rows
     man = d.manifest
@@ -634,6 +647,10 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     else:
         skip = set()
     findings += [r.sentence for r in rows if r.verdict != NOT_MEASURED and r.sentence and r.key not in skip]
+    own = _own_quantities(d)
+    for r in rows:   # what this kind of study is for, but could not measure: say so, and why
+        if r.key in own and r.verdict == NOT_MEASURED:
+            findings.append(f"Not measured: {r.quantity}: {r.ours.strip('— ()')}.")
     if not findings:
         findings.append("No paper quantity could be measured from these runs.")
     health, ok, failed = health_lines(d)
