@@ -130,6 +130,31 @@ def _build_variables(p: BodyParams) -> dict[str, Variable]:
     return variables, [o[0] for o in out]
 
 
+_TREES: dict[tuple, TreeData] = {}
+_WAIST: dict[tuple, dict] = {}
+
+
+def _geometry_key(p: BodyParams) -> tuple:
+    return tuple(getattr(p, f) for f in BodyParams.FIXED)
+
+
+def _tree(p: BodyParams) -> TreeData:
+    """The tree's geometry, built once per process for each set of fixed parameters (read-only)."""
+    key = _geometry_key(p)
+    if key not in _TREES:
+        _TREES[key] = TreeData(p)
+    return _TREES[key]
+
+
+def _waist_inertias(p: BodyParams, td: TreeData, q_standing: np.ndarray) -> dict:
+    """kappa0 and the halves' roll inertias (Eq. 8) for this geometry and standing posture, computed
+    once per process (a study's runs share them)."""
+    key = (_geometry_key(p), tuple(q_standing))
+    if key not in _WAIST:
+        _WAIST[key] = td.waist_inertias(q_standing)
+    return dict(_WAIST[key])
+
+
 class BodyUnit(Unit):
     """15-DOF two-body quadruped (Aoi et al. 2011) in Exudyn, RK4, one step per call.
 
@@ -162,7 +187,7 @@ class BodyUnit(Unit):
         self.Iarr = np.zeros(boundary.I_LEN, dtype=np.int64)
         self.S = boundary.views(self.B)["S"]
         self._sindex = {f"theta_ref_{i}_{j}": K.S_QREF + k for (i, j), k in LIMB_JOINT.items()}
-        self.td = TreeData(self.p)
+        self.td = _tree(self.p)
         self.model: ExudynModel | None = None
         for v in self._vars.values():
             if v.causality is IN:
@@ -215,7 +240,7 @@ class BodyUnit(Unit):
         for name in values:
             self.V[self._vindex[name]] = float(values[name])
         if self.model is None:
-            self.td = TreeData(self.p)
+            self.td = _tree(self.p)
             # until initialize, the targets' start values follow the initial posture, so that
             # the unit starts in (PD) equilibrium; targets set by a setter afterwards win
             if any(n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper", "l_lower")
@@ -228,7 +253,7 @@ class BodyUnit(Unit):
         """Derived values (Eq. 8) and the parameter part of S."""
         p = self.p
         if self.model is None:
-            wi = self.td.waist_inertias(self._q_standing())
+            wi = _waist_inertias(self.p, self.td, self._q_standing())
             computed = wi["kappa0_ground"] if p.kappa0_mode == 1.0 else wi["kappa0"]
             self.kappa0 = computed if math.isnan(p.kappa0_set) else p.kappa0_set
             self.waist_info = wi
@@ -271,7 +296,7 @@ class BodyUnit(Unit):
 
     # ---- lifecycle -------------------------------------------------------
     def _initialize_impl(self, step_size: float) -> None:
-        self.td = TreeData(self.p)
+        self.td = _tree(self.p)
         self.model = None
         self._refresh_derived()
         q0 = self._q0()

@@ -10,7 +10,7 @@ Guarantees (docs/reliability.md):
   (cosim.identity); a folder whose runs were computed under another identity is refused with what
   changed, unless ``force`` sets the old runs aside;
 * **one study per folder**, **one writer per folder** (a lock file holding the pid);
-* **atomic, checked parts** — a run is complete only when all its parts agree with its run.parquet;
+* **atomic, checked parts** — a run is complete only when all its parts agree with its run.json;
   anything else is rerun;
 * **isolation** — runs execute in a child process (cosim.child) that can die alone: a segfaulting
   FMU fails its run with ``crash: signal 11 (SIGSEGV)`` and the study goes on;

@@ -19,6 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
+from . import ccall
 from .fmu_cache import extract_once, sha256_file
 from .unit import (Causality, Getter, Setter, StepFailed, Unit, UnitError, UnitState, Variability,
                    Variable, VarType)
@@ -112,6 +113,26 @@ def variables_from_description(md) -> dict[str, Variable]:
     return out
 
 
+_DESCRIPTIONS: dict[str, object] = {}
+_VARIABLES: dict[str, dict[str, Variable]] = {}
+
+
+def _description(path: Path, sha: str, unit_name: str):
+    """The FMU's model description, parsed once per process and content (a worker's runs reuse it)."""
+    if sha and sha in _DESCRIPTIONS:
+        return _DESCRIPTIONS[sha]
+    md = read_fmu_description(path, unit_name)
+    if sha:
+        _DESCRIPTIONS[sha] = md
+    return md
+
+
+def _variables(sha: str, md) -> dict[str, Variable]:
+    if sha not in _VARIABLES:
+        _VARIABLES[sha] = variables_from_description(md)
+    return dict(_VARIABLES[sha])
+
+
 _STARTS: dict[tuple[str, str], tuple] = {}
 
 
@@ -139,16 +160,16 @@ class FmuUnit(Unit):
         from fmpy import fmi2
 
         self.path = Path(path)
-        self.model_description = md = read_fmu_description(self.path, name)
+        self.sha256 = sha256_file(self.path) if self.path.is_file() else ""
+        self.model_description = md = _description(self.path, self.sha256, name)
         if md.fmiVersion != "2.0":
             raise FmuLoadError(name, "load", f"{self.path}: FMI version {md.fmiVersion} is not supported "
                                              f"(need FMI 2.0 co-simulation)")
         if md.coSimulation is None:
             raise FmuLoadError(name, "load", f"{self.path} is a model-exchange-only FMU; "
                                              f"a co-simulation FMU is needed")
-        self.sha256 = sha256_file(self.path)
         self.guid = md.guid
-        self._vars = variables_from_description(md)
+        self._vars = _variables(self.sha256, md)
         self.log: list[str] = []
         self._pending_params: dict[str, float] = {}
         self._worst = 0  # worst status seen: 3 error, 4 fatal
@@ -185,7 +206,6 @@ class FmuUnit(Unit):
                 and not c.name.lower().endswith(("ok", "pending"))]
         if cats and not logging_on:
             self._call("fmi2SetDebugLogging", lambda: self._fmu.setDebugLogging(True, cats))
-        self._c = self._fmu.component
 
     @property
     def variables(self) -> Mapping[str, Variable]:
@@ -196,20 +216,18 @@ class FmuUnit(Unit):
         return fmu_identity(self.path, params, self.sha256)
 
     def _bind_raw(self, dll) -> None:
-        """ctypes prototypes of the hot-path functions, bound to the FMU's shared library (fmpy's own
-        function objects are left untouched)."""
-        c_int, c_void_p, c_double, c_size_t = ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_size_t
-        vr_p = ctypes.POINTER(ctypes.c_uint)
-
-        def bind(name, *argtypes):
-            return ctypes.CFUNCTYPE(c_int, *argtypes)((name, dll))
-        self._do_step = bind("fmi2DoStep", c_void_p, c_double, c_double, c_int)
-        self._raw = {}
-        for t, suffix, ctype in ((VarType.REAL, "Real", c_double), (VarType.BOOLEAN, "Boolean", c_int),
-                                 (VarType.INTEGER, "Integer", c_int)):
-            ptr = ctypes.POINTER(ctype)
-            self._raw[t] = (bind(f"fmi2Get{suffix}", c_void_p, vr_p, c_size_t, ptr),
-                            bind(f"fmi2Set{suffix}", c_void_p, vr_p, c_size_t, ptr), ctype)
+        """The hot-path functions as C function pointers of the FMU's shared library, called through
+        cosim.ccall's compiled entry points with integer addresses (fmpy's own function objects are
+        left untouched)."""
+        def addr(name):
+            return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
+        self._comp = ctypes.cast(self._fmu.component, ctypes.c_void_p).value
+        self._do_step_fn = addr("fmi2DoStep")
+        self._do_step_call = ccall.fmi_do_step()
+        self._raw = {t: (addr(f"fmi2Get{suffix}"), addr(f"fmi2Set{suffix}"))
+                     for t, suffix in ((VarType.REAL, "Real"), (VarType.BOOLEAN, "Boolean"),
+                                       (VarType.INTEGER, "Integer"))}
+        self._getset_call = ccall.fmi_get_set()
 
     def _call(self, call: str, fn):
         n0 = len(self.log)
@@ -256,7 +274,7 @@ class FmuUnit(Unit):
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
 
     def _step_impl(self) -> None:
-        st = self._do_step(self._c, self.n * self._h, self._h, 1)
+        st = self._do_step_call(self._do_step_fn, self._comp, self.n, self._h)  # t = n h
         if st > _WARNING:
             self._note_status(st)
             raise StepFailed(self.name, "fmu-error",
@@ -286,36 +304,32 @@ class FmuUnit(Unit):
 
     # ---- hot path ------------------------------------------------------
     def _arrays(self, vs: list[Variable], buf: np.ndarray):
-        n = len(vs)
-        vr = (ctypes.c_uint * n)(*[v.vr for v in vs])
-        get, set_, ctype = self._raw[vs[0].type] if vs else self._raw[VarType.REAL]
-        ptr = buf.ctypes.data_as(ctypes.POINTER(ctype))
-        return n, vr, get, set_, ptr
+        vr = np.array([v.vr for v in vs], dtype=np.uint32)
+        get, set_ = self._raw[vs[0].type] if vs else self._raw[VarType.REAL]
+        return len(vs), vr, get, set_
 
     def _make_getter_impl(self, vs: list[Variable], out: np.ndarray) -> Getter:
-        n, vr, get, _, ptr = self._arrays(vs, out)
-        c, name, unit = self._c, vs[0].name if vs else "", self.name
-
-        note = self._note_status
+        n, vr, get, _ = self._arrays(vs, out)
+        call, c, avr, abuf = self._getset_call, self._comp, vr.ctypes.data, out.ctypes.data
+        name, unit, note = vs[0].name if vs else "", self.name, self._note_status
 
         def getter() -> None:
-            st = get(c, vr, n, ptr)
+            st = call(get, c, avr, n, abuf)
             if st > _WARNING:
                 note(st)
                 raise UnitError(unit, "fmi2Get", f"failed reading {n} variables starting at '{name}'")
-        getter._keep = (vr, ptr, out)  # keep ctypes objects alive with the closure
+        getter._keep = (vr, out)  # the addresses stay valid with the closure
         return getter
 
     def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray) -> Setter:
-        n, vr, _, set_, ptr = self._arrays(vs, buf)
-        c, name, unit = self._c, vs[0].name if vs else "", self.name
-
-        note = self._note_status
+        n, vr, _, set_ = self._arrays(vs, buf)
+        call, c, avr, abuf = self._getset_call, self._comp, vr.ctypes.data, buf.ctypes.data
+        name, unit, note = vs[0].name if vs else "", self.name, self._note_status
 
         def setter() -> None:
-            st = set_(c, vr, n, ptr)
+            st = call(set_, c, avr, n, abuf)
             if st > _WARNING:
                 note(st)
                 raise UnitError(unit, "fmi2Set", f"failed setting {n} variables starting at '{name}'")
-        setter._keep = (vr, ptr, buf)
+        setter._keep = (vr, buf)
         return setter

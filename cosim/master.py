@@ -186,10 +186,12 @@ def first_nonfinite(buf) -> int:
 
 def _finite_check(unit: str, names: Sequence[str], buf: np.ndarray, master: "Master") -> Callable[[], None]:
     """An op that fails the run (reason 'nan') when ``unit`` delivered a non-finite output, naming it."""
+    from .ccall import first_nonfinite_at
     names = list(names)
+    first, addr, n = first_nonfinite_at(), buf.ctypes.data, len(buf)
 
     def check() -> None:
-        k = first_nonfinite(buf)
+        k = first(addr, n)
         if k >= 0:
             t = (master.n + 1) * master.h if master._ready else master.n * master.h
             raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {t:.4f} s "

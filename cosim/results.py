@@ -5,14 +5,14 @@ Layout of an output folder::
     manifest.json                 the study, its resolved runs with their identities, versions, git commit
     .lock                         held (flock) by the cosim process writing this folder; holds its pid
     parts/<run_id>/<table>.parquet  the tables the run's observers produced (e.g. events, timeseries)
-    parts/<run_id>/run.parquet    one row; written last. It records the row count and sha256 of
+    parts/<run_id>/run.json       the run's row; written last. It records the row count and sha256 of
                                   every other part of the run, so a deleted or damaged part is noticed
     runs.parquet, <table>.parquet merged views of the manifest's runs (merge())
 
 Every file is written to a temporary name and renamed, so a killed process leaves either a
-complete part or none. A run is complete only when its run.parquet reads and every part it
-lists exists with the recorded checksum. Only ``wall_time_s`` and ``cpu_time_s`` in run.parquet differ between
-two runs of the same study; everything else is bit-identical.
+complete part or none. A run is complete only when its run.json reads and every part it lists
+exists with the recorded checksum. Only ``wall_time_s`` and ``cpu_time_s`` of a run's row differ
+between two runs of the same study; everything else is bit-identical.
 """
 from __future__ import annotations
 
@@ -61,9 +61,9 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def parquet_bytes(df: pd.DataFrame) -> bytes:
+def parquet_bytes(df: pd.DataFrame, compression: str = "zstd") -> bytes:
     buf = io.BytesIO()
-    df.to_parquet(buf, index=False, engine="pyarrow", compression="zstd")
+    df.to_parquet(buf, index=False, engine="pyarrow", compression=compression)
     return buf.getvalue()
 
 
@@ -79,27 +79,43 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def encode_run(run_id: str, run_row: dict, tables: dict[str, pd.DataFrame]) -> dict[str, bytes]:
-    """The Parquet parts of one run as bytes (encoded where the run ran, written by the client).
+RUN_RECORD = "run.json"
+#: parts are small and written per run: a fast codec (the merged views use zstd)
+PART_COMPRESSION = "snappy"
 
-    Each table becomes ``<name>.parquet`` with a leading run_id column; the run row gains
-    ``part_<name>_rows`` and ``part_<name>_sha256`` for each, so that completeness can be checked
-    against it later (``parts`` lists the names)."""
-    files, row = {}, dict(run_row)
+
+def _json_value(v):
+    """A run row's value as JSON: numpy scalars as Python numbers; NaN and inf stay (Python's JSON)."""
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
+        return v.item()
+    return v
+
+
+def encode_run(run_id: str, run_row: dict, tables: dict[str, pd.DataFrame]) -> dict[str, bytes]:
+    """The parts of one run as bytes (encoded where the run ran, written by the client).
+
+    Each table becomes ``<name>.parquet`` with a leading run_id column. The run record
+    ``run.json`` holds the run's row plus ``part_<name>_rows`` and ``part_<name>_sha256`` for each
+    table and ``parts`` (their names), so that completeness is checked against it later."""
+    files, row = {}, {k: _json_value(v) for k, v in run_row.items()}
     for name in sorted(tables):
         df = tables[name].copy()
         df.insert(0, "run_id", run_id)
-        files[f"{name}.parquet"] = data = parquet_bytes(df)
+        files[f"{name}.parquet"] = data = parquet_bytes(df, PART_COMPRESSION)
         row[f"part_{name}_rows"] = len(df)
         row[f"part_{name}_sha256"] = sha256_bytes(data)
     row["parts"] = ",".join(sorted(tables))
-    files["run.parquet"] = parquet_bytes(pd.DataFrame([row]))
+    files[RUN_RECORD] = json.dumps(row, sort_keys=False).encode()
     return files
 
 
 class ResultStore:
+    """One output folder. Complete runs verified in this process are remembered (keyed by the
+    files' sizes and modification times), so resuming, merging and reporting read each part once."""
+
     def __init__(self, out_dir: str | Path):
         self.dir = Path(out_dir)
+        self._verified: dict[str, tuple[tuple, dict]] = {}
 
     def part(self, run_id: str) -> Path:
         return self.dir / "parts" / run_id
@@ -110,16 +126,29 @@ class ResultStore:
         equal), else None."""
         return self.check(run_id)[0]
 
+    @staticmethod
+    def _stamp(d: Path) -> tuple:
+        try:
+            return tuple(sorted((f.name, f.stat().st_mtime_ns, f.stat().st_size) for f in d.iterdir()))
+        except FileNotFoundError:
+            return ()
+
     def check(self, run_id: str) -> tuple[dict | None, str]:
-        """(row, "") for a complete run; (None, why) otherwise ('missing', 'events.parquet deleted', ...)."""
+        """(row, "") for a complete run; (None, why) otherwise ('not run', 'events.parquet missing', ...)."""
         d = self.part(run_id)
-        rp = d / "run.parquet"
+        rp = d / RUN_RECORD
         if not rp.is_file():
             return None, "not run"
+        stamp = self._stamp(d)
+        hit = self._verified.get(run_id)
+        if hit is not None and hit[0] == stamp:
+            return dict(hit[1]), ""
         try:
-            row = pd.read_parquet(rp).iloc[0].to_dict()
-        except Exception as e:  # a damaged part is an incomplete run, never a crash
-            return None, f"run.parquet unreadable ({type(e).__name__})"
+            row = json.loads(rp.read_bytes())
+            if not isinstance(row, dict):
+                raise ValueError("not a record")
+        except (ValueError, UnicodeDecodeError) as e:  # a damaged part is an incomplete run, never a crash
+            return None, f"{RUN_RECORD} unreadable ({type(e).__name__})"
         if "parts" not in row:
             return None, "written by an older cosim (no part checksums)"
         for t in filter(None, str(row["parts"]).split(",")):
@@ -127,8 +156,9 @@ class ResultStore:
             if not p.is_file():
                 return None, f"{t}.parquet missing"
             if sha256_bytes(p.read_bytes()) != row.get(f"part_{t}_sha256"):
-                return None, f"{t}.parquet does not match the checksum in run.parquet"
-        return row, ""
+                return None, f"{t}.parquet does not match the checksum in {RUN_RECORD}"
+        self._verified[run_id] = (stamp, row)
+        return dict(row), ""
 
     def complete_rows(self, run_ids: list[str]) -> dict[str, dict]:
         out = {}
@@ -150,17 +180,19 @@ class ResultStore:
 
     # ---- writing ----------------------------------------------------------------------
     def write_encoded(self, run_id: str, files: dict[str, bytes]) -> None:
-        """Write a run's encoded parts; run.parquet last, so its presence marks completion."""
+        """Write a run's encoded parts; the run record last, so its presence marks completion."""
         d = self.part(run_id)
-        (d / "run.parquet").unlink(missing_ok=True)  # an old, incomplete run must not look complete
+        (d / RUN_RECORD).unlink(missing_ok=True)  # an old, incomplete run must not look complete
+        self._verified.pop(run_id, None)
         if d.is_dir():  # parts of an earlier attempt that this attempt does not write
             for old in d.glob("*.parquet"):
                 if old.name not in files:
                     old.unlink()
         for name in sorted(files):
-            if name != "run.parquet":
+            if name != RUN_RECORD:
                 _atomic_write_bytes(d / name, files[name])
-        _atomic_write_bytes(d / "run.parquet", files["run.parquet"])
+        _atomic_write_bytes(d / RUN_RECORD, files[RUN_RECORD])
+        self._verified[run_id] = (self._stamp(d), json.loads(files[RUN_RECORD]))
 
     def write_run(self, run_id: str, run_row: dict, tables: dict[str, pd.DataFrame]) -> None:
         self.write_encoded(run_id, encode_run(run_id, run_row, tables))
@@ -178,20 +210,23 @@ class ResultStore:
 
     def read(self, table: str, run_ids: list[str] | None = None) -> pd.DataFrame:
         """Concatenate the complete runs' parts of ``table`` in study order (the manifest's runs
-        unless ``run_ids`` is given). Runs of other studies or incomplete runs are never read."""
-        name = "run" if table == "runs" else table
+        unless ``run_ids`` is given); ``runs`` is one row per run. Runs of other studies or
+        incomplete runs are never read."""
         ids = run_ids if run_ids is not None else self.run_ids()
+        rows = [(r, self.run_row(r)) for r in ids]
+        if table == "runs":
+            recs = [row for _, row in rows if row is not None]
+            return pd.DataFrame(recs) if recs else pd.DataFrame()
         frames = []
-        for r in ids:
-            if self.run_row(r) is None:
+        for r, row in rows:
+            if row is None or table not in str(row.get("parts", "")).split(","):
                 continue
-            p = self.part(r) / f"{name}.parquet"
-            if p.is_file():
-                try:
-                    frames.append(pd.read_parquet(p))
-                except Exception as e:
-                    raise ResultsError(f"{p}: unreadable Parquet part ({type(e).__name__}: {e}); "
-                                       f"rerun the study to recompute it") from None
+            p = self.part(r) / f"{table}.parquet"
+            try:
+                frames.append(pd.read_parquet(p))
+            except Exception as e:
+                raise ResultsError(f"{p}: unreadable Parquet part ({type(e).__name__}: {e}); "
+                                   f"rerun the study to recompute it") from None
         frames = [f for f in frames if len(f.columns)]
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 

@@ -11,6 +11,7 @@ from typing import Mapping, Sequence
 import numba
 import numpy as np
 
+from cosim.ccall import as_voidptr, entry_point
 from cosim.master import Observer, RunResult, RunStatus, RunView, Stopper, StopRun, first_nonfinite
 from cosim.unit import StepFailed
 
@@ -47,9 +48,12 @@ def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
 
 
 @numba.njit(cache=True)
-def _rising_contacts(contact, prev, off_steps, last_fall, n):
-    """Bit i set when contact i rose on this step; tracks lift-off times like _detect_landings."""
-    return _detect_landings(contact, prev, off_steps, last_fall, n, 0)
+def _detect_at(ac, aprev, aoff, afall, n, min_off_steps):
+    """_detect_landings on the buffers at these addresses (called through its entry point: no array
+    unboxing per step)."""
+    return _detect_landings(numba.carray(as_voidptr(ac), (4,), np.int32), numba.carray(as_voidptr(aprev), (4,), np.int64),
+                            numba.carray(as_voidptr(aoff), (4,), np.int64),
+                            numba.carray(as_voidptr(afall), (4,), np.int64), n, min_off_steps)
 
 
 def _counter_changes(counts, prev_counts) -> int:
@@ -132,25 +136,28 @@ class LandingRecorder(Observer):
 
     def step_hook(self, view: RunView):
         contact, prev, off, fall = self._contact, self._prev, self._off, self._last_fall
-        get, min_off, record = self._contact_get, self._min_off, self._record
+        get, record = self._contact_get, self._record
+        assert contact.dtype == np.int32 and contact.flags.c_contiguous  # Boolean buffers (cosim.unit)
+        detect = entry_point(_detect_at, "int64(intp, intp, intp, intp, int64, int64)")
+        args = (contact.ctypes.data, prev.ctypes.data, off.ctypes.data, fall.ctypes.data)
         if self._counted:
             # A controller's landing (touchdown) counter only moves on a step where that contact rose
             # (docs/controller-contract.md), so the counters are read only on such steps.
-            cget, counts, pcounts, rising = self._count_get, self._count, self._prev_count, _rising_contacts
+            cget, counts, pcounts = self._count_get, self._count, self._prev_count
 
             def hook():
                 get()
-                if rising(contact, prev, off, fall, view.n):
+                if detect(*args, view.n, 0):  # a contact rose on this step
                     cget()
                     mask = _counter_changes(counts, pcounts)
                     if mask:
                         record(view, mask)
             return hook
-        detect = _detect_landings
+        min_off = self._min_off
 
         def hook():
             get()
-            mask = detect(contact, prev, off, fall, view.n, min_off)
+            mask = detect(*args, view.n, min_off)
             if mask:
                 record(view, mask)
         return hook

@@ -89,7 +89,7 @@ def test_same_study_twice_gives_identical_parquet(short_study, short_result, tmp
 def test_rerun_resumes_without_recomputing(short_study, short_result, capsys):
     import io
     s = io.StringIO()
-    parts = sorted((short_result / "parts").rglob("*.parquet"))
+    parts = sorted(f for f in (short_result / "parts").rglob("*") if f.is_file())
     before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts}
     run_study(load_study(short_study), short_result, progress=True, stream=s)
     assert "1 of 1 runs already complete" in s.getvalue()

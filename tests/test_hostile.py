@@ -127,7 +127,7 @@ def test_fmu_rebuilt_from_changed_c_is_a_changed_identity(done, tmp_path, capsys
     assert code == 0 and "STALE" in st and "units.controller.sha256" in st, st
     code, _, err = cli(capsys, "run", p, "--out", out, "--serial", "--no-progress", "--force")
     assert code == 0, err
-    sup = list((out / "superseded").glob("*/parts/*/run.parquet"))
+    sup = list((out / "superseded").glob("*/parts/*/run.json"))
     assert len(sup) == 2  # the old runs are set aside, not deleted
     assert "STALE" not in cli(capsys, "status", out)[1]
 
@@ -233,13 +233,13 @@ def test_permanent_failures_are_kept_unless_retry_failed(tmp_path, capsys, cpg_f
     out = tmp_path / "o"
     assert cli(capsys, "run", p, "--out", out, "--serial", "--no-progress")[0] == 3
     rid = json.loads((out / "manifest.json").read_text())["runs"][0]["run_id"]
-    t0 = (out / "parts" / rid / "run.parquet").stat().st_mtime_ns
+    t0 = (out / "parts" / rid / "run.json").stat().st_mtime_ns
     code, _, err = cli(capsys, "run", p, "--out", out, "--serial", "--no-progress")
     assert code == 3 and "already complete" in err
-    assert (out / "parts" / rid / "run.parquet").stat().st_mtime_ns == t0
+    assert (out / "parts" / rid / "run.json").stat().st_mtime_ns == t0
     code, _, err = cli(capsys, "run", p, "--out", out, "--serial", "--no-progress", "--retry-failed")
     assert code == 3 and "retrying the failed run (fall" in err, err
-    assert (out / "parts" / rid / "run.parquet").stat().st_mtime_ns != t0
+    assert (out / "parts" / rid / "run.json").stat().st_mtime_ns != t0
 
 
 # ------------------------------------------------------------------ 2. faults stay inside their run

@@ -103,18 +103,18 @@ def test_killed_client_resumes_without_losing_or_recomputing(cpg_fmu, tmp_path):
     parts = out / "parts"
     t0 = time.time()
     while time.time() - t0 < 120:  # kill as soon as the first run is complete
-        if parts.is_dir() and any((d / "run.parquet").is_file() for d in parts.iterdir()):
+        if parts.is_dir() and any((d / "run.json").is_file() for d in parts.iterdir()):
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    done = {d.name: (d / "run.parquet").stat().st_mtime_ns for d in parts.iterdir() if (d / "run.parquet").is_file()}
+    done = {d.name: (d / "run.json").stat().st_mtime_ns for d in parts.iterdir() if (d / "run.json").is_file()}
     assert 1 <= len(done) < 4
     r = subprocess.run(cmd[:-1], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert f"{len(done)} of 4 runs already complete" in r.stderr
     for rid, mtime in done.items():  # completed parts were neither recomputed nor lost
-        assert (parts / rid / "run.parquet").stat().st_mtime_ns == mtime
+        assert (parts / rid / "run.json").stat().st_mtime_ns == mtime
     run_study(load_study(p), tmp_path / "fresh", progress=False, serial=True)
     identical(out, tmp_path / "fresh")
     st = subprocess.run([sys.executable, "-m", "quadruped.cli", "status", str(out)], capture_output=True, text=True)

@@ -135,9 +135,9 @@ def test_a_batch_of_mock_runs_resumes_and_isolates_a_crash(tmp_path):
     assert runs.loc[:2, "gain.k"].tolist() == [1.0, 2.0, 3.0]
     # identity: the same configurations give the same ids; rerunning computes nothing new
     assert [r.run_id for r in plan_runs(cfgs)] == [r.run_id for r in batch.runs]
-    t0 = (tmp_path / "o" / "parts" / batch.runs[0].run_id / "run.parquet").stat().st_mtime_ns
+    t0 = (tmp_path / "o" / "parts" / batch.runs[0].run_id / "run.json").stat().st_mtime_ns
     run_batch(batch, tmp_path / "o", progress=False)
-    assert (tmp_path / "o" / "parts" / batch.runs[0].run_id / "run.parquet").stat().st_mtime_ns == t0
+    assert (tmp_path / "o" / "parts" / batch.runs[0].run_id / "run.json").stat().st_mtime_ns == t0
 
 
 def test_core_is_independent_of_the_application(tmp_path):
