@@ -22,6 +22,8 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from cosim.ccall import as_voidptr, entry_point
+
 from . import kernels as K
 
 NQ = K.NQ
@@ -40,14 +42,6 @@ def views(B: np.ndarray) -> dict[str, np.ndarray]:
     """Named views of the packed buffer."""
     return {"q": B[B_Q:B_Q + NQ], "qt": B[B_QT:B_QT + NQ], "F": B[B_F:B_F + NQ], "S": B[B_S:B_S + K.S_LEN],
             "W": B[B_W:B_W + K.W_LEN], "G": B[B_G:B_G + K.G_LEN]}
-
-
-@intrinsic
-def _as_voidptr(typingctx, addr):
-    """An integer address as void*."""
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
-    return types.voidptr(types.intp), codegen
 
 
 @intrinsic
@@ -72,9 +66,9 @@ def _list_set_float(typingctx, lst, idx, val):
 @numba.njit(cache=True)
 def force_from_lists(aq, aqt, ab, ai, aout):
     """Eqs. 4, A6, A8, A9 at one RK stage: q, q̇ from Exudyn's lists, the force into the list returned."""
-    b = numba.carray(_as_voidptr(ab), (B_LEN,), np.float64)
-    iarr = numba.carray(_as_voidptr(ai), (I_LEN,), np.int64)
-    pq, pqt, pout = _as_voidptr(aq), _as_voidptr(aqt), _as_voidptr(aout)
+    b = numba.carray(as_voidptr(ab), (B_LEN,), np.float64)
+    iarr = numba.carray(as_voidptr(ai), (I_LEN,), np.int64)
+    pq, pqt, pout = as_voidptr(aq), as_voidptr(aqt), as_voidptr(aout)
     for k in range(NQ):
         b[B_Q + k] = _list_get_float(pq, k)
         b[B_QT + k] = _list_get_float(pqt, k)
@@ -88,29 +82,19 @@ def force_from_lists(aq, aqt, ab, ai, aout):
 @numba.njit(cache=True)
 def end_of_step_packed(ab, ai, ay, ac):
     """K.end_of_step on the packed buffer (q, q̇ already copied into it); returns its status."""
-    b = numba.carray(_as_voidptr(ab), (B_LEN,), np.float64)
-    iarr = numba.carray(_as_voidptr(ai), (I_LEN,), np.int64)
-    y = numba.carray(_as_voidptr(ay), (K.Y_LEN,), np.float64)
-    c = numba.carray(_as_voidptr(ac), (K.NTIP,), np.int32)
+    b = numba.carray(as_voidptr(ab), (B_LEN,), np.float64)
+    iarr = numba.carray(as_voidptr(ai), (I_LEN,), np.int64)
+    y = numba.carray(as_voidptr(ay), (K.Y_LEN,), np.float64)
+    c = numba.carray(as_voidptr(ac), (K.NTIP,), np.int32)
     return K.end_of_step(b[B_Q:B_Q + NQ], b[B_QT:B_QT + NQ], iarr, b[B_G:B_G + K.G_LEN], b[B_S:B_S + K.S_LEN],
                          b[B_W:B_W + K.W_LEN], y, c)
-
-
-def _entry_point(fn, sig: str):
-    """The compiled function's C entry point (no dispatcher), or the dispatcher if unavailable."""
-    if not fn.signatures:
-        fn.compile(sig)
-    try:
-        return fn.overloads[fn.signatures[0]].entry_point
-    except (AttributeError, KeyError, IndexError):  # pragma: no cover - another numba
-        return fn
 
 
 def make_force_function(B: np.ndarray, I: np.ndarray):
     """Exudyn's forceUserFunction(mbs, t, itemNumber, q, q_t) -> list for the buffers B and I."""
     assert B.dtype == np.float64 and B.flags.c_contiguous and B.shape == (B_LEN,)
     assert I.dtype == np.int64 and I.flags.c_contiguous and I.shape == (I_LEN,)
-    ep = _entry_point(force_from_lists, "int64(intp, intp, intp, intp, intp)")
+    ep = entry_point(force_from_lists, "int64(intp, intp, intp, intp, intp)")
     out = [0.0] * NQ
     aB, aI, aO = B.ctypes.data, I.ctypes.data, id(out)
     F = B[B_F:B_F + NQ]
@@ -132,7 +116,7 @@ def make_end_of_step(B: np.ndarray, I: np.ndarray, Y: np.ndarray, C: np.ndarray)
     """A zero-argument call of end_of_step on these buffers, returning its status (0 fine, 1 NaN, 2 fall,
     3 diverged)."""
     assert Y.dtype == np.float64 and Y.shape == (K.Y_LEN,) and C.dtype == np.int32 and C.shape == (K.NTIP,)
-    ep = _entry_point(end_of_step_packed, "int64(intp, intp, intp, intp)")
+    ep = entry_point(end_of_step_packed, "int64(intp, intp, intp, intp)")
     args = (B.ctypes.data, I.ctypes.data, Y.ctypes.data, C.ctypes.data)
     keep = (B, I, Y, C)
 
