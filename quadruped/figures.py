@@ -237,6 +237,40 @@ def return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
     return fig
 
 
+def clamp_and_release(events: pd.DataFrame, runs: pd.DataFrame, param: str):
+    """Δ13 at RH touchdowns against the time since release, one line per clamp target: the data the
+    return maps are read from (after the release only)."""
+    values = sorted(runs[f"sweep.{param}"].dropna().unique()) if f"sweep.{param}" in runs else [None]
+    cols = min(len(values), 3)
+    rows = math.ceil(len(values) / cols)
+    fig, axes = _new(rows, cols, figsize=(max(3.4 * cols + 0.4, 8.0), 3.2 * rows + 0.4), squeeze=False)
+    ev = events[events["limb"] == 3]
+    cmap = plt.get_cmap("viridis")
+    for k, v in enumerate(values):
+        ax = axes[k // cols][k % cols]
+        rv = runs[(runs[f"sweep.{param}"] == v)] if v is not None else runs
+        rv = rv[rv["release_t"].notna()].sort_values("clamp_target_delta_13")
+        n = max(1, len(rv) - 1)
+        for j, (_, r) in enumerate(rv.iterrows()):
+            e = ev[ev["run_id"] == r["run_id"]]
+            ax.plot(e["t"] - r["release_t"], e["delta_13"], ".-", ms=3, lw=0.7, color=cmap(0.85 * j / n),
+                    label=f"clamp {r['clamp_target_delta_13']:.2f}" if len(rv) <= 8 else None)
+        ax.axvline(0, color="k", lw=0.8, ls=":")
+        d13 = ev[ev["run_id"].isin(rv["run_id"])]["delta_13"]
+        lo, hi = WALK_TROT_BAND if len(d13) and d13.between(*WALK_TROT_BAND).mean() > 0.95 else (0, TWO_PI)
+        ax.set(xlabel="time since release (s)", ylabel=D13_LABEL if k % cols == 0 else "", ylim=(lo, hi),
+               title=f"{parameter_label(param).split(' (')[0]} = {v:g}" if v is not None else "")
+        if hi - lo > 5:
+            _circle_ticks(ax)
+        _paper_lines(ax, lo, hi)
+        if len(rv) <= 8:
+            ax.legend(loc="lower left", fontsize=7.5)
+    for k in range(len(values), rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    fig.tight_layout()
+    return fig
+
+
 def bifurcation(fps: pd.DataFrame, param: str):
     """Stable (filled) and unstable (open) fixed points against the swept parameter (Fig. 7b)."""
     fig, ax = _new(figsize=(7, 3.8))
@@ -380,6 +414,8 @@ def study_figures(d) -> list[Figure]:
         if len(d.fixed_points):
             out.append(Figure("fig7b_fixed_points", "Stable and unstable gaits against the parameter",
                               bifurcation(d.fixed_points, param), "Fig. 7b"))
+        out.append(Figure("clamp_and_release", "Δ13 at RH touchdown around the release of each clamp (the maps "
+                          "use the touchdowns after it)", clamp_and_release(ev, runs, param), "cf. Fig. 7"))
     if not d.has_levels and not d.has_map:
         out.append(Figure("delta13_vs_time", "Δ13 at each RH touchdown over time",
                           delta13_time(ev, runs, d.skip_s, d.n_strides), "cf. Figs. 5a-7"))

@@ -1,5 +1,6 @@
 """Each quick study of studies/ runs end to end (on the embedded Dask cluster) and yields its report."""
 import math
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -50,4 +51,12 @@ def test_quick_study_runs_and_reports(name, tmp_path):
         assert (gap < 0.35).all(), gap
         assert tables(tmp_path)["fixed_points"].equals(t["fixed_points"])  # the analysis is deterministic
     html = write_report(tmp_path).read_text()
-    assert html.count("<img") >= 2 and "paper_vs_ours" in html
+    # the report: headline, scorecard, figures (each also SVG and PNG), tables, in that order
+    pos = [html.index(f"id='{k}'") for k in ("headline", "scorecard", "figures", "tables")]
+    assert pos == sorted(pos)
+    figs = re.findall(r"href='figures/([^']+)\.svg'", html)
+    assert html.count("<img ") == len(figs) >= 2
+    assert all((tmp_path / "figures" / f"{f}.{x}").is_file() for f in figs for x in ("svg", "png"))
+    score = pd.read_csv(tmp_path / "tables" / "scorecard.csv")
+    assert len(score) == 9 + (study.kind == "nested") and score["verdict"].isin(
+        ["within tolerance", "outside", "unsettled", "not measured"]).all()
