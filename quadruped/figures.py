@@ -194,7 +194,8 @@ def delta13_time(events: pd.DataFrame, runs: pd.DataFrame, skip_s: float = 0.0, 
     if skip_s > 0:
         ax.axvspan(0, skip_s, color="0.93", zorder=0, label=f"first {skip_s:g} s: not judged")
     _paper_lines(ax)
-    ax.plot([], [], "o", mfc="none", mec="0.3", label=f"last {n_strides} strides (judged)")
+    ax.plot([], [], "o", mfc="none", mec="0.3", label=f"judged: the last {n_strides} RH touchdowns"
+                                                      + (f" after {skip_s:g} s" if skip_s > 0 else ""))
     ax.set(xlabel="time (s)", ylabel=D13_LABEL, ylim=(0, TWO_PI))
     _circle_ticks(ax)
     ax.legend(loc="lower left", ncol=2 if events["run_id"].nunique() > 3 else 1)

@@ -257,8 +257,11 @@ def _gait_of(value: float) -> str:
 
 def run_sentence(d: StudyData, o: dict) -> str:
     """One sentence on a free run: settled, unsettled (with the spread) or fell."""
-    start = f"from Δ13₀ = {_f(o['initial'])} " if o.get("initial") is not None and o["initial"] == o["initial"] \
-        else ""
+    has_start = o.get("initial") is not None and o["initial"] == o["initial"]
+    start = ""
+    if has_start:
+        g0 = _gait_of(float(o["initial"]))
+        start = f"from Δ13₀ = {_f(o['initial'])}{f' ({g0})' if g0 != 'other' else ''} "
     if o["fell"]:
         return f"The run {start}ended early: {o['reason']}."
     if o["settled"]:
@@ -269,10 +272,10 @@ def run_sentence(d: StudyData, o: dict) -> str:
     if o["short"]:
         return (f"The run {start}reaches Δ13 {_f(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s: only "
                 f"{o['strides']} RH landings after {d.skip_s:g} s, fewer than the {n} strides the settling rule "
-                f"needs (spread {_f(o['spread'])} rad over them).")
+                f"needs (spread {_f(o['spread'], 3)} rad over them).")
     if o["value"] == o["value"]:
         return (f"The run {start}reaches Δ13 {_f(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s "
-                f"(spread {_f(o['spread'])} rad over the last {n} strides; settled means within "
+                f"(spread {_f(o['spread'], 3)} rad over the last {n} strides; settled means within "
                 f"{d.tol_rad:g} rad).")
     return f"The run {start}has no RH landing after {d.skip_s:g} s."
 
@@ -350,10 +353,10 @@ def _gait_row(d: StudyData, q: Quantity, g: str, e: _GaitEvidence) -> Row:
         m = _spread(vals)[0]
         if len(vals) == 1:
             t_end, n = e.unsettled[0][3], e.unsettled[0][4]
-            ours = (f"{_f(m, 3)} rad, not yet settled after {t_end:g} s (spread {_f(spread)} rad over the last "
+            ours = (f"{_f(m, 3)} rad, not yet settled after {t_end:g} s (spread {_f(spread, 3)} rad over the last "
                     f"{n} strides)")
         else:
-            ours = (f"{_f(m, 3)} rad (n = {len(vals)}), not settled (spread up to {_f(spread)} rad, tolerance "
+            ours = (f"{_f(m, 3)} rad (n = {len(vals)}), not settled (spread up to {_f(spread, 3)} rad, tolerance "
                     f"{d.tol_rad:g} rad)")
         sentence = f"{g.capitalize()} (unsettled): Δ13 {ours} (paper {target})."
         return _row(q, ours, UNSETTLED, m, sentence)
@@ -418,8 +421,8 @@ def _transition_row(d: StudyData, q: Quantity, which: str) -> Row:
     if len(settled) < 0.5 * len(lv):
         spread = float(lv["spread"].max())
         return _row(q, f"no jump seen, but {len(lv) - len(settled)} of {len(lv)} levels over {sym} {rng} did not "
-                       f"settle (spread up to {_f(spread)} rad)", UNSETTLED, None,
-                    f"{name}: the {direction} ramp's levels did not settle (spread up to {_f(spread)} rad).")
+                       f"settle (spread up to {_f(spread, 3)} rad)", UNSETTLED, None,
+                    f"{name}: the {direction} ramp's levels did not settle (spread up to {_f(spread, 3)} rad).")
     _, lo, hi = _spread(settled["delta_13"])
     return _row(q, f"no {name} jump on {n_runs} {direction} ramp(s) over {sym} {rng} (Δ13 {_f(lo)}–{_f(hi)})",
                 OUTSIDE, None, f"No {name} jump on the {direction} ramp over {sym} {rng} (paper at {sym} ≈ "
@@ -653,6 +656,7 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
             findings.append(f"Not measured: {r.quantity}: {r.ours.strip('— ()')}.")
     if not findings:
         findings.append("No paper quantity could be measured from these runs.")
+    findings = [f[:1].upper() + f[1:] for f in findings]
     health, ok, failed = health_lines(d)
     status = Counter(r.verdict for r in rows)
     return Headline(study, findings, health, dict(status), ok, failed)

@@ -72,7 +72,7 @@ def test_an_unsettled_run_is_unsettled_with_value_and_spread_not_not_observed():
     d = data(runs, ev, summ)
     r = rows_by_key(d)["trot_delta_13"]
     assert r.verdict == paper.UNSETTLED
-    assert re.search(r"3\.1\d\d rad, not yet settled after 6 s \(spread 0\.0\d rad over the last 10 strides\)",
+    assert re.search(r"3\.1\d\d rad, not yet settled after 6 s \(spread 0\.0\d+ rad over the last 10 strides\)",
                      r.ours), r.ours
     assert "not observed" not in " ".join(x.ours for x in sc.score(d))
 
@@ -114,7 +114,7 @@ def test_transitions_near_the_paper_are_within_far_ones_outside_missing_ones_out
     assert r["trot_to_walk_f"].verdict == paper.OUTSIDE and "f ≈ 2.4" in r["trot_to_walk_f"].ours
     assert r["walk_to_trot_f"].verdict == paper.OUTSIDE and "no walk → trot jump" in r["walk_to_trot_f"].ours
     h = sc.headline(f_ramps(up_jump_at=3.05, down_jump_at=2.25))
-    assert any(s.startswith("trot → walk at f ≈ 3.0") and "on the up ramp (paper 3.0)" in s for s in h.findings)
+    assert any(s.startswith("Trot → walk at f ≈ 3.0") and "on the up ramp (paper 3.0)" in s for s in h.findings)
 
 
 def test_unsettled_levels_make_an_unsettled_transition_verdict():
