@@ -27,8 +27,14 @@ import os
 
 import numpy as np
 
+import contextlib  # noqa: E402
+import io  # noqa: E402
+
 os.environ.setdefault("EXUDYN_MODULE", "fast")  # exudynCPPfast: no range checks
-import exudyn as exu  # noqa: E402
+# Exudyn prints two notes on import (the fast module has no range checks): in every process, and
+# once per Dask worker. What it would say is documented in docs/body.md; keep the terminal clean.
+with contextlib.redirect_stdout(io.StringIO()):
+    import exudyn as exu  # noqa: E402
 import exudyn.itemInterface as eii  # noqa: E402
 
 from . import boundary  # noqa: E402

@@ -27,6 +27,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import identity as ident
-from .child import ChildCrashed, ChildError, ChildTimeout, shared_child
+from .child import Child, ChildCrashed, ChildError, ChildTimeout, NeedsFreshProcess, pool, shared_child
 from .config import RunConfig
 from .fmu_cache import stored_fmu
 from .master import RunStatus
@@ -242,14 +243,30 @@ def pending_runs(store: ResultStore, runs: list[PlannedRun], retry_failed: bool 
     return todo, why
 
 
+def preload_modules(batch: Batch) -> tuple[str, ...]:
+    """What a run process should import before its first task: the run machinery and every unit
+    type's and observer's module that the batch names."""
+    mods = ["cosim.run"]
+    for r in batch.runs[:1] + batch.runs[-1:]:
+        mods += [u.type.split(":")[0] for u in r.config.units if u.type]
+        mods += [o.type.split(":")[0] for o in r.config.observers]
+    return tuple(dict.fromkeys(mods))
+
+
+def prestart(batch: Batch, workers: int = 1) -> None:
+    """Start the warm run processes now (they import while the caller validates and plans)."""
+    pool(max(1, workers), preload=preload_modules(batch))
+
+
 def run_batch(batch: Batch, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,
               workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None,
-              force: bool = False, retry_failed: bool = False) -> StudyOutcome:
+              force: bool = False, retry_failed: bool = False, dask: bool = False) -> StudyOutcome:
     """Run every pending run of ``batch`` into ``out_dir`` (see the module docstring).
 
-    ``serial``: one child process, one run after another. Otherwise on Dask: an embedded LocalCluster
-    with ``workers`` single-threaded worker processes (default: one per core), or the cluster at
-    ``scheduler``; each worker runs its runs in a child process of its own."""
+    ``serial``: one child process, one run after another. Otherwise ``workers`` warm child processes
+    of this machine run the runs in parallel (default: one per core), or, with ``scheduler``, the
+    workers of that Dask cluster (each runs its runs in a child process of its own); ``dask`` uses an
+    embedded Dask LocalCluster instead of the children (its dashboard, the Dask code path)."""
     stream = stream or sys.stderr
     out_dir = Path(out_dir)
     check_options(workers, scheduler, timeout_s)
@@ -270,7 +287,7 @@ def run_batch(batch: Batch, out_dir: Path, progress: bool = True, stream=None, s
             for rid, w in list(why.items())[:10]:
                 stream.write(f"  rerunning {rid}: {w}\n")
             if not serial and scheduler is None and len(todo) <= 1:
-                serial = True  # a cluster for one run only costs its start-up; results are the same
+                serial = True  # a second process for one run only costs its start-up; results are the same
             bar = _Bar(len(todo), stream, progress)
             running = _Running(out_dir)
             running.clear()
@@ -295,9 +312,12 @@ def run_batch(batch: Batch, out_dir: Path, progress: bool = True, stream=None, s
 
             try:
                 if serial:
-                    _run_serial(todo, batch.source, finished, message, timeout_s)
-                elif todo:
-                    _run_dask(todo, batch.source, finished, message, bar, workers, client, timeout_s)
+                    _run_pool(todo, batch, finished, message, 1, timeout_s)
+                elif scheduler or dask:
+                    if todo:
+                        _run_dask(todo, batch.source, finished, message, bar, workers, client, timeout_s)
+                else:
+                    _run_pool(todo, batch, finished, message, workers or os.cpu_count() or 1, timeout_s)
             finally:
                 bar.close()
                 running.clear()
@@ -334,10 +354,88 @@ def _in_child(child, run: PlannedRun, source: str, timeout_s, on_message) -> dic
     return encoded(failed_output(run.config, run.run_id, reason), run.run_id)
 
 
-def _run_serial(todo: list[PlannedRun], source: str, finished, message, timeout_s) -> None:
-    child = shared_child()
-    for run in todo:
-        finished(run, _in_child(child, run, source, timeout_s, lambda m: message(m, "local")))
+def _run_pool(todo: list[PlannedRun], batch: Batch, finished, message, n: int, timeout_s) -> None:
+    """The runs on ``n`` warm child processes of this machine, each taking the next run when it is free.
+
+    A crash fails its run (``crash: signal 11 (SIGSEGV)``) and the child is restarted for the next; a
+    child killed from outside (SIGKILL, e.g. by the out-of-memory killer) has its run retried once;
+    a child that exceeds the hard time limit is killed (``timeout``)."""
+    from multiprocessing.connection import wait as wait_any
+    from .run import encoded, failed_output
+
+    kids = pool(max(1, min(n, len(todo))), preload=preload_modules(batch))
+    queue = list(todo)
+    busy: dict[Child, tuple[PlannedRun, float | None]] = {}
+    retried: set[str] = set()
+    hard = _hard_limit(timeout_s)
+
+    def fail(run: PlannedRun, reason: str) -> None:
+        finished(run, encoded(failed_output(run.config, run.run_id, reason), run.run_id))
+
+    def take(child: Child) -> None:
+        run = queue.pop(0)
+        try:
+            child.submit("cosim.run:child_task", (run.config, run.run_id, run.identity, batch.source, timeout_s))
+        except ChildCrashed as e:  # the child died before it took the run: the run itself is not at fault
+            queue.insert(0, run)
+            if run.run_id in retried:
+                queue.pop(0)
+                fail(run, e.reason)
+            retried.add(run.run_id)
+            return
+        busy[child] = (run, time.monotonic() + hard if hard else None)
+
+    try:
+        while queue or busy:
+            for c in kids:
+                if c not in busy and queue:
+                    take(c)
+            if not busy:
+                continue
+            conns = {c.connection: c for c in busy}
+            for conn in wait_any(list(conns), timeout=0.5):
+                child = conns[conn]
+                run, _ = busy[child]
+                try:
+                    while True:
+                        got = child.receive(0.0)
+                        if got is None:
+                            break
+                        kind, payload = got
+                        if kind == "msg":
+                            m = payload
+                            message((*m, m[2]) if m[0] == "start" else m, "local")
+                        else:
+                            del busy[child]
+                            finished(run, payload)
+                            break
+                except ChildCrashed as e:
+                    del busy[child]
+                    if e.returncode == -signal.SIGKILL and run.run_id not in retried:
+                        retried.add(run.run_id)  # killed from outside: not the run's fault
+                        queue.insert(0, run)
+                    else:
+                        fail(run, e.reason)
+                except NeedsFreshProcess:
+                    del busy[child]
+                    if run.run_id in retried:
+                        fail(run, "task-error: needs a fresh process even in a new one")
+                    else:
+                        retried.add(run.run_id)
+                        queue.insert(0, run)
+                except ChildError as e:
+                    del busy[child]
+                    fail(run, f"task-error: {str(e).splitlines()[0]}")
+            now = time.monotonic()
+            for child, (run, deadline) in list(busy.items()):
+                if deadline is not None and now > deadline:
+                    child.stop()
+                    del busy[child]
+                    fail(run, f"timeout: killed after {hard:g} s of wall time")
+    except BaseException:
+        for child in busy:  # their runs will not be recorded: stop them, a rerun resumes
+            child.stop()
+        raise
 
 
 # ---------------------------------------------------------------- Dask

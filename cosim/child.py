@@ -78,13 +78,15 @@ class Child:
     def alive(self) -> bool:
         return self._proc is not None and self._proc.poll() is None
 
-    def start(self) -> None:
+    def start(self, preload: tuple[str, ...] = ()) -> None:
+        """Start the child (if it is not running); it imports the ``preload`` modules before it waits
+        for tasks, so that their import time overlaps whatever the parent does meanwhile."""
         if self.alive():
             return
         self.stop()
         parent_sock, child_sock = socket.socketpair()
         fd = child_sock.fileno()
-        self._proc = subprocess.Popen([sys.executable, "-m", "cosim.child", str(fd), str(os.getpid())],
+        self._proc = subprocess.Popen([sys.executable, "-m", "cosim.child", str(fd), str(os.getpid()), *preload],
                                       pass_fds=(fd,), env=self.env, stdin=subprocess.DEVNULL)
         child_sock.close()
         self._conn = Connection(parent_sock.detach())
@@ -106,6 +108,42 @@ class Child:
                     self._proc.wait()
             self._proc = None
 
+    # ---- asynchronous use: submit, then take messages until the result (a pool waits on many) ----
+    @property
+    def connection(self) -> Connection | None:
+        return self._conn
+
+    def submit(self, target: str, args: tuple = (), kwargs: dict | None = None) -> None:
+        """Start a task (the child starts if needed); then :meth:`receive` until it returns."""
+        self.start()
+        try:
+            self._conn.send(("call", target, args, kwargs or {}))
+        except OSError:
+            raise self._crashed() from None
+
+    def receive(self, timeout_s: float = 0.0) -> tuple[str, Any] | None:
+        """The next message of the running task: ("msg", payload), ("ok", result), or None when nothing
+        came within ``timeout_s``. Raises ChildCrashed, ChildError or NeedsFreshProcess."""
+        conn, proc = self._conn, self._proc
+        try:
+            ready = conn.poll(timeout_s)
+        except OSError:
+            raise self._crashed() from None
+        if not ready:
+            if proc.poll() is not None:
+                raise self._crashed()
+            return None
+        try:
+            kind, *payload = conn.recv()
+        except (EOFError, OSError):
+            raise self._crashed() from None
+        if kind == "err":
+            raise ChildError(payload[0])
+        if kind == "fresh":
+            self.stop()
+            raise NeedsFreshProcess(payload[0])
+        return kind, payload[0]
+
     def call(self, target: str, args: tuple = (), kwargs: dict | None = None,
              on_message: Callable[[Any], None] | None = None, timeout_s: float | None = None) -> Any:
         """Run the task; returns its result or raises ChildCrashed, ChildTimeout or ChildError."""
@@ -119,40 +157,22 @@ class Child:
         raise AssertionError("unreachable")
 
     def _call_once(self, target, args, kwargs, on_message, timeout_s):
-        self.start()
-        conn, proc = self._conn, self._proc
-        assert conn is not None and proc is not None
-        try:
-            conn.send(("call", target, args, kwargs))
-        except OSError:
-            raise self._crashed() from None
+        self.submit(target, args, kwargs)
         deadline = time.monotonic() + timeout_s if timeout_s else None
         while True:
             wait = 0.5 if deadline is None else max(0.0, min(0.5, deadline - time.monotonic()))
-            try:
-                ready = conn.poll(wait)
-            except OSError:
-                raise self._crashed() from None
-            if not ready:
-                if proc.poll() is not None:
-                    raise self._crashed()
+            got = self.receive(wait)
+            if got is None:
                 if deadline is not None and time.monotonic() >= deadline:
                     self.stop()
                     raise ChildTimeout(f"timeout: killed after {timeout_s:g} s of wall time")
                 continue
-            try:
-                kind, *payload = conn.recv()
-            except (EOFError, OSError):
-                raise self._crashed() from None
+            kind, payload = got
             if kind == "msg":
                 if on_message is not None:
-                    on_message(payload[0])
-            elif kind == "ok":
-                return payload[0]
-            elif kind == "err":
-                raise ChildError(payload[0])
-            elif kind == "fresh":
-                raise NeedsFreshProcess(payload[0])
+                    on_message(payload)
+            else:
+                return payload
 
     def _crashed(self) -> ChildCrashed:
         proc = self._proc
@@ -170,16 +190,27 @@ class Child:
         return ChildCrashed(code)
 
 
-_SHARED: Child | None = None
+_POOL: list[Child] = []
 
 
 def shared_child() -> Child:
     """The process-wide child (started on first use, restarted after a crash, stopped at exit)."""
-    global _SHARED
-    if _SHARED is None:
-        _SHARED = Child()
-        atexit.register(_SHARED.stop)
-    return _SHARED
+    return pool(1)[0]
+
+
+def pool(n: int, preload: tuple[str, ...] | None = None) -> list[Child]:
+    """The process-wide pool of ``n`` children (the first is :func:`shared_child`); kept warm across
+    the studies of one process. With ``preload`` they are started now and import those modules,
+    so that their start-up runs while the caller does other work."""
+    while len(_POOL) < n:
+        c = Child()
+        atexit.register(c.stop)
+        _POOL.append(c)
+    out = _POOL[:n]
+    if preload is not None:
+        for c in out:
+            c.start(preload)
+    return out
 
 
 # ---------------------------------------------------------------- the child's side
@@ -196,13 +227,24 @@ def _resolve(target: str) -> Callable:
     return getattr(importlib.import_module(mod), name)
 
 
-def serve(fd: int, parent_pid: int) -> None:
+def serve(fd: int, parent_pid: int, preload: tuple[str, ...] = ()) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the child
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     conn = Connection(fd)
+    for mod in preload:  # warm: import now, while the parent prepares the first task
+        try:
+            importlib.import_module(mod)
+        except Exception:  # an import error shows when a task needs the module
+            pass
+
+    def send(msg) -> None:
+        try:
+            conn.send(msg)
+        except (OSError, EOFError):  # the parent is gone: nothing to report to, leave quietly
+            os._exit(0)
 
     def emit(payload) -> None:
-        conn.send(("msg", payload))
+        send(("msg", payload))
 
     while True:
         try:
@@ -213,17 +255,17 @@ def serve(fd: int, parent_pid: int) -> None:
         try:
             result = _resolve(target)(*args, emit=emit, **kwargs)
         except NeedsFreshProcess as e:
-            conn.send(("fresh", str(e)))
+            send(("fresh", str(e)))
             return
         except BaseException as e:  # reported to the parent; the child stays usable
             tb = traceback.format_exc(limit=-3)
-            conn.send(("err", f"{type(e).__name__}: {e}\n{tb}"))
+            send(("err", f"{type(e).__name__}: {e}\n{tb}"))
             continue
-        conn.send(("ok", result))
+        send(("ok", result))
 
 
 if __name__ == "__main__":
     # run the imported module's serve, not this __main__ copy: the task modules raise
     # cosim.child.NeedsFreshProcess, which must be the class serve() catches
     from cosim.child import serve as _serve
-    _serve(int(sys.argv[1]), int(sys.argv[2]))
+    _serve(int(sys.argv[1]), int(sys.argv[2]), tuple(sys.argv[3:]))

@@ -27,16 +27,18 @@ def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
 
 def cmd_run(a) -> int:
     from cosim.batch import check_options
-    from .runs import print_warnings, run_study_outcome, validate
+    from .runs import prestart, print_warnings, run_study_outcome, validate
     from .study import load_study
     check_options(a.workers, a.scheduler, a.timeout)
     study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
     print_warnings(study)
     out = _out_dir(Path(a.study), a.out, a.quick)
+    local = 1 if (a.serial or a.scheduler or a.dask) else min(a.workers or os.cpu_count() or 1, len(study.runs()))
+    prestart(study, local)  # the run processes import while the study is validated and planned
     validate(study)
     res = run_study_outcome(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
                             scheduler=a.scheduler, timeout_s=a.timeout, force=a.force,
-                            retry_failed=a.retry_failed)
+                            retry_failed=a.retry_failed, dask=a.dask)
     print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed"
           + (f", {res.total - res.ok - res.failed} not complete" if res.ok + res.failed < res.total else ""))
     for rid, why in list(res.reasons.items())[:5]:
@@ -161,10 +163,11 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--report", action="store_true", help="write report.html when done")
     r.add_argument("--no-progress", action="store_true", help="no progress output")
     g = r.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, help="worker processes of the embedded Dask LocalCluster "
-                   "(default: one per core)")
+    g.add_argument("--workers", type=int, help="run processes on this machine (default: one per core)")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
-    g.add_argument("--serial", action="store_true", help="run in this process, one run after another")
+    g.add_argument("--serial", action="store_true", help="one run process, one run after another")
+    r.add_argument("--dask", action="store_true", help="run on an embedded Dask LocalCluster (with --workers "
+                   "processes) instead of this machine's run processes: the Dask code path and its dashboard")
     r.add_argument("--timeout", type=float, metavar="SECONDS", help="fail a run after this much wall time "
                    "(a rerun retries it)")
     r.add_argument("--force", action="store_true", help="accept an output folder computed under another identity "

@@ -25,17 +25,29 @@ def batch(study: Study) -> Batch:
     return Batch(study.name, runs, about, source=str(study.path))
 
 
+def prestart(study: Study, workers: int = 1) -> None:
+    """Start the warm run processes before validating and planning (their imports overlap that)."""
+    from cosim.batch import preload_modules
+    from cosim.child import pool
+    pool(max(1, workers), preload=preload_modules(Batch(study.name, [_light(r) for r in study.runs()[:1]])))
+
+
+def _light(cfg):
+    from cosim.batch import PlannedRun
+    return PlannedRun("", cfg, {})
+
+
 def run_study_outcome(study: Study, out_dir: Path, **kw) -> StudyOutcome:
     return run_batch(batch(study), Path(out_dir), **kw)
 
 
 def run_study(study: Study, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,
               workers: int | None = None, scheduler: str | None = None, timeout_s: float | None = None,
-              force: bool = False, retry_failed: bool = False) -> ResultStore:
+              force: bool = False, retry_failed: bool = False, dask: bool = False) -> ResultStore:
     """Run every pending run of ``study`` into ``out_dir`` (cosim.batch.run_batch); returns the store."""
     return run_study_outcome(study, out_dir, progress=progress, stream=stream, serial=serial, workers=workers,
-                             scheduler=scheduler, timeout_s=timeout_s, force=force,
-                             retry_failed=retry_failed).store
+                             scheduler=scheduler, timeout_s=timeout_s, force=force, retry_failed=retry_failed,
+                             dask=dask).store
 
 
 def replan(manifest: dict):

@@ -255,7 +255,7 @@ def test_segfault_in_a_single_run_fails_that_run(tmp_path, capsys, faulty):
     assert cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")[0] == 3
 
 
-@pytest.mark.parametrize("mode", ["--serial", "--workers=2"])
+@pytest.mark.parametrize("mode", ["--serial", "--workers=2", "--dask"])
 def test_segfault_in_a_study_fails_only_its_run(tmp_path, capsys, faulty, mode):
     p = grid(tmp_path, faulty["segfault"], heights=(0.015, 0.02, 0.016))
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress", mode)
@@ -333,16 +333,40 @@ def test_two_pythonfmu_fmus_of_one_script_name_never_share_a_process(tmp_path, c
     assert omegas[1] == pytest.approx(2 * 3.141592653589793 / 0.6, rel=1e-6)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("workers", [1, 2])
-def test_a_killed_dask_worker_loses_nothing(tmp_path, cpg_fmu, workers):
-    """SIGKILL the Dask worker that holds a run (named by .running/): the run is retried on a restarted
-    worker, which gets the FMU again; every run is recorded, as in a serial run."""
+@pytest.fixture
+def dask_cluster(request):
+    """A `dask scheduler` and N `dask worker` processes (each with its nanny) on loopback."""
+    n = request.param
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                               "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    time.sleep(1.5)
+    for _ in range(n):
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1",
+                                       "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    from distributed import Client
+    with Client(addr, timeout="30s") as c:
+        c.wait_for_workers(n, timeout=60)
+    yield addr
+    for p in procs[::-1]:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, options):
     p = grid(tmp_path, cpg_fmu, heights=(0.015, 0.016, 0.017), dur=2.0)
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out),
-                             f"--workers={workers}", "--no-progress"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), *options,
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed = None
     t0 = time.time()
     while killed is None and time.time() - t0 < 120 and proc.poll() is None:
@@ -370,11 +394,28 @@ def test_a_killed_dask_worker_loses_nothing(tmp_path, cpg_fmu, workers):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_killed_run_process_loses_nothing(tmp_path, cpg_fmu, workers):
+    """SIGKILL the run process that holds a run (named by .running/): the run is retried in a restarted
+    process; every run is recorded, as in a serial run."""
+    _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, [f"--workers={workers}"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dask_cluster", [1, 2], indirect=True)
+def test_a_killed_dask_worker_loses_nothing(tmp_path, cpg_fmu, dask_cluster):
+    """SIGKILL the Dask worker that holds a run: its nanny restarts it, the task is retried and gets the
+    FMU again (it travels with every task); every run is recorded, as in a serial run."""
+    _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, [f"--scheduler={dask_cluster}"])
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
-def test_interrupting_a_dask_study_leaves_a_clean_terminal(tmp_path, cpg_fmu, how):
+@pytest.mark.parametrize("mode", ["--workers=2", "--dask"])
+def test_interrupting_a_parallel_study_leaves_a_clean_terminal(tmp_path, cpg_fmu, how, mode):
     p = grid(tmp_path, cpg_fmu, heights=(0.015, 0.016, 0.017, 0.018), dur=3.0)
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), "--workers=2",
+    proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), mode,
                              "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     t0 = time.time()

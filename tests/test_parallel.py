@@ -88,10 +88,11 @@ def test_cluster_results_are_bit_identical_to_serial(loopback_cluster, cpg_fmu, 
     identical(tmp_path / "serial", tmp_path / "cluster")
 
 
-def test_local_cluster_with_two_workers_matches_serial(cpg_fmu, tmp_path):
+@pytest.mark.parametrize("dask", [False, True], ids=["run-processes", "embedded-dask"])
+def test_two_local_workers_match_serial(cpg_fmu, tmp_path, dask):
     study = load_study(grid_study(tmp_path, cpg_fmu, fs="[2.0, 3.2]", dur=1.0))
     run_study(study, tmp_path / "serial", progress=False, serial=True)
-    run_study(study, tmp_path / "local", progress=False, serial=False, workers=2)
+    run_study(study, tmp_path / "local", progress=False, serial=False, workers=2, dask=dask)
     identical(tmp_path / "serial", tmp_path / "local")
 
 
