@@ -135,8 +135,11 @@ def cmd_report(a) -> int:
     d = Path(a.dir)
     if not (d / "manifest.json").exists() and d.is_dir() and study_folders(d):
         # a folder of study folders: every study's report and an index linking them
-        path = write_index(d, a.output, a.format)
-        for sub in study_folders(d):
+        errors: list = []
+        path = write_index(d, a.output, a.format, errors)
+        for sub, why in errors:
+            print(f"cosim: warning: {sub}: no report ({why})", file=sys.stderr)
+        for sub in set(study_folders(d)) - {f for f, _ in errors}:
             for rid, why in incomplete_runs(sub).items():
                 print(f"cosim: warning: {sub.name}: run {rid} is incomplete ({why}) and left out of the report; "
                       f"rerun the study to recompute it", file=sys.stderr)

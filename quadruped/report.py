@@ -467,9 +467,11 @@ def study_folders(root: str | Path) -> list[Path]:
     return sorted(p for p in root.iterdir() if p.is_dir() and (p / "manifest.json").is_file())
 
 
-def write_index(root: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
+def write_index(root: str | Path, path: str | Path | None = None, format: str = "html",
+                errors: list | None = None) -> Path:
     """Write every study folder's report under ``root`` and ROOT/index.html linking them with their
-    headlines and scorecard status. A folder whose report cannot be written is listed with why."""
+    headlines and scorecard status. A folder whose report cannot be written is listed with why (and
+    appended to ``errors`` as (folder, why))."""
     root = Path(root)
     path = Path(path) if path else root / ("index.html" if format == "html" else "index.md")
     entries = []
@@ -481,6 +483,8 @@ def write_index(root: str | Path, path: str | Path | None = None, format: str = 
             entries.append((folder, target, rep.headline, rep.rows, None))
         except Exception as e:  # one broken folder must not hide the others
             entries.append((folder, None, None, None, f"{type(e).__name__}: {e}"))
+            if errors is not None:
+                errors.append((folder, str(e)))
     if format == "md":
         lines = [f"# Studies in {root}", ""]
         for folder, target, h, rows, err in entries:

@@ -127,6 +127,10 @@ def _step_size(man: dict) -> float:
     return runs[0]["config"]["step_size_s"] if runs else 1e-4
 
 
+#: hysteresis.level_table's rule for a settled dwell level (its defaults)
+LEVEL_N_LAST, LEVEL_TOL = 5, 0.1
+
+
 def load(out_dir: str | Path) -> StudyData:
     """Everything the report needs from a study folder, computed once."""
     out_dir = Path(out_dir)
@@ -141,7 +145,7 @@ def load(out_dir: str | Path) -> StudyData:
         return d
     lv_by_run = levels_by_run(man)
     if lv_by_run:
-        d.levels = hysteresis.level_table(events, runs, lv_by_run, _step_size(man))
+        d.levels = hysteresis.level_table(events, runs, lv_by_run, _step_size(man), LEVEL_N_LAST, LEVEL_TOL)
         if len(d.levels):
             d.has_levels = True
             d.transitions = hysteresis.detect_transitions(d.levels)
@@ -315,7 +319,7 @@ def _gait_evidence(d: StudyData) -> dict[str, _GaitEvidence]:
             s = lv[lv["settled"] & (lv["gait"] == g)]
             ev[g].settled += [(v, "settled ramp levels") for v in s["delta_13"]]
             u = lv[~lv["settled"] & (lv["gait"] == g)]
-            ev[g].unsettled += [(r.delta_13, r.spread, r.run_id, r.t_end, 5) for r in u.itertuples()]
+            ev[g].unsettled += [(r.delta_13, r.spread, r.run_id, r.t_end, LEVEL_N_LAST) for r in u.itertuples()]
         # ramps that fell from a start in a gait's window
         for _, r in d.runs.iterrows():
             if r.get("status") != "ok" and r.get("initial_delta_13") is not None and \
@@ -638,8 +642,10 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     study = {"name": d.name, "file": man.get("study_file", ""), "kind": d.kind, "variant": d.variant,
              "description": _description(man), "git commit": str(man.get("git_commit", "?")),
              "FMUs": "; ".join(fmus) or "none", "swept": parameter_label(d.sweep) if d.sweep else "",
-             "analysis": (f"settled when the last {d.n_strides} RH landings after {d.skip_s:g} s lie within "
-                          f"{d.tol_rad:g} rad of their mean")}
+             "analysis": (f"a run has settled when its last {d.n_strides} RH landings after {d.skip_s:g} s lie "
+                          f"within {d.tol_rad:g} rad of their mean"
+                          + (f"; a ramp level when its last {LEVEL_N_LAST} RH landings lie within {LEVEL_TOL:g} rad"
+                             if d.has_levels else ""))}
     findings = []
     free = free_run_outcomes(d) if len(d.events) else []
     if free and d.kind in ("single", "grid"):

@@ -237,6 +237,21 @@ def test_cli_index_of_many_studies(trot, fig7, capsys):
     assert index.count("class='card study'") == len([p for p in root.iterdir() if (p / "manifest.json").is_file()])
 
 
+def test_index_lists_a_broken_study_folder_and_reports_the_others(trot, tmp_path, capsys):
+    import shutil
+    root = tmp_path / "results"
+    shutil.copytree(trot, root / "trot")
+    (root / "broken").mkdir()
+    (root / "broken" / "manifest.json").write_text("{ not json")
+    assert main(["report", str(root)]) == 0
+    index = (root / "index.html").read_text()
+    err = capsys.readouterr().err
+    assert "broken" in err and "no report" in err
+    assert "No report:" in index and "href='trot/report.html'" in index
+    # the empty folder and the broken manifest alone are still clear errors
+    assert main(["report", str(root / "broken")]) == 2
+
+
 def test_return_map_report_marks_fixed_points(fig7):
     html = write_report(fig7).read_text()
     assert "Fig. 7a" in html and (fig7 / "figures" / "fig7a_return_maps.svg").is_file()
