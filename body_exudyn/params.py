@@ -39,10 +39,15 @@ class BodyParams:
     kappa0_mode: float = 1.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free
                                  # (legs locked), 1 halves rocking on their feet (docs/body.md)
     kappa0_set: float = math.nan  # kg m^2, kappa0 of Eq. (8) given directly; NaN: computed by kappa0_mode
+    kappa0_scale: float = 1.0    # -, kappa0 = kappa0_scale x (kappa0_set, or the kappa0_mode value)
     f: float = 3.0               # Hz, waist natural frequency, Eq. (8)
     zeta0: float = 1.0           # -, waist damping ratio, Eq. (8) (paper: 1.0)
     kappa_leg: float = 10.0      # N m/rad, shared limb P gain, Eq. (4); calibrated (docs/calibration.md)
     sigma_leg: float = 0.1       # N m s/rad, shared limb D gain, Eq. (4); calibrated
+    kappa_hip: float = math.nan  # N m/rad, P gain of the four hips (joint 1); NaN: kappa_leg
+    kappa_knee: float = math.nan  # N m/rad, P gain of the four knees (joint 2); NaN: kappa_leg
+    sigma_hip: float = math.nan  # N m s/rad, D gain of the hips; NaN: sigma_leg
+    sigma_knee: float = math.nan  # N m s/rad, D gain of the knees; NaN: sigma_leg
     K_TL_x: float = 1.0e5        # N/m, Eq. (A8); tangential, stiff so tips rarely slip (docs/body.md)
     K_TL_y: float = 1.0e5
     K_TL_z: float = 3.0e4
@@ -57,18 +62,23 @@ class BodyParams:
     FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
              "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
              "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind", "kappa0_mode",
-             "kappa0_set")
-    TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
+             "kappa0_set", "kappa0_scale")
+    TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "kappa_hip", "kappa_knee", "sigma_hip", "sigma_knee",
+               "K_TL_x", "K_TL_y", "K_TL_z",
                "D_TL_x", "D_TL_y", "D_TL_z", "contact_on", "fall_height")
 
     # ---- derived --------------------------------------------------------------
     def kappa(self, i: int, j: int) -> float:
+        """P gain of joint j of limb i (Eq. 4): kappa_i_j, else kappa_hip / kappa_knee, else kappa_leg."""
         v = self.joint.get(f"kappa_{i}_{j}", math.nan)
-        return self.kappa_leg if math.isnan(v) else v
+        by_type = self.kappa_hip if j == 1 else self.kappa_knee
+        return v if not math.isnan(v) else (by_type if not math.isnan(by_type) else self.kappa_leg)
 
     def sigma(self, i: int, j: int) -> float:
+        """D gain of joint j of limb i (Eq. 4): sigma_i_j, else sigma_hip / sigma_knee, else sigma_leg."""
         v = self.joint.get(f"sigma_{i}_{j}", math.nan)
-        return self.sigma_leg if math.isnan(v) else v
+        by_type = self.sigma_hip if j == 1 else self.sigma_knee
+        return v if not math.isnan(v) else (by_type if not math.isnan(by_type) else self.sigma_leg)
 
     def standing_angles(self, i: int = 1) -> tuple[float, float]:
         """2-link IK for limb i: tip straight below the hip at depth stance_depth0; knee
@@ -90,14 +100,15 @@ class BodyParams:
 def check_value(name: str, value: float) -> str | None:
     """Return an error message for a bad parameter value, else None."""
     positive = {"m_body", "m_upper", "m_lower", "body_length", "body_width", "body_height",
-                "l_upper", "l_lower", "link_radius", "f", "stance_depth0", "hip_height0"}
+                "l_upper", "l_lower", "link_radius", "f", "stance_depth0", "hip_height0", "kappa0_scale"}
     nonneg = {"zeta0", "kappa_leg", "sigma_leg", "K_TL_x", "K_TL_y", "K_TL_z",
               "D_TL_x", "D_TL_y", "D_TL_z", "gravity", "fall_height"}
     try:
         v = float(value)
     except (TypeError, ValueError):
         return f"parameter '{name}' must be a number, got {value!r}"
-    if math.isnan(v) and not name.startswith(("kappa_", "sigma_", "theta0_")) and name != "kappa0_set":
+    if math.isnan(v) and not name.startswith(("kappa_", "sigma_", "theta0_")) and name != "kappa0_set" \
+            or math.isnan(v) and name in ("kappa_leg", "sigma_leg"):
         return f"parameter '{name}' must not be NaN"
     if math.isinf(v):
         return f"parameter '{name}' must be finite, got {v}"

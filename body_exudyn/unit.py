@@ -45,6 +45,11 @@ _PARAM_DOC = {
     "zeta0": ("1", "waist damping ratio zeta0, Eq. (8)"),
     "kappa_leg": ("N.m/rad", "shared limb P gain kappa, Eq. (4)"),
     "sigma_leg": ("N.m.s/rad", "shared limb D gain sigma, Eq. (4)"),
+    "kappa_hip": ("N.m/rad", "P gain of the hips (joint 1), Eq. (4); NaN: kappa_leg"),
+    "kappa_knee": ("N.m/rad", "P gain of the knees (joint 2), Eq. (4); NaN: kappa_leg"),
+    "sigma_hip": ("N.m.s/rad", "D gain of the hips, Eq. (4); NaN: sigma_leg"),
+    "sigma_knee": ("N.m.s/rad", "D gain of the knees, Eq. (4); NaN: sigma_leg"),
+    "kappa0_scale": ("1", "kappa0 of Eq. (8) = kappa0_scale x (kappa0_set, or the kappa0_mode value)"),
     "K_TL_x": ("N/m", "tip-ground stiffness, x, Eq. (A8)"),
     "K_TL_y": ("N/m", "tip-ground stiffness, y, Eq. (A8)"),
     "K_TL_z": ("N/m", "tip-ground stiffness, z, Eq. (A8)"),
@@ -220,6 +225,7 @@ class BodyUnit(Unit):
                 raise UnitError(self.name, "set_parameters", msg)
         # apply: shared gains first, so per-joint overrides in the same call win
         order = sorted(values, key=lambda n: 0 if n in ("kappa_leg", "sigma_leg") else 1)
+        shared = ("kappa_leg", "sigma_leg", "kappa_hip", "kappa_knee", "sigma_hip", "sigma_knee")
         trial = BodyParams(**{f: getattr(self.p, f) for f in BodyParams.__dataclass_fields__
                               if f != "joint"}, joint=dict(self.p.joint))
         theta_w0 = self._theta_w0
@@ -227,7 +233,8 @@ class BodyUnit(Unit):
             v = float(values[name])
             if name == "theta_w0":
                 theta_w0 = v
-            elif name.startswith(("kappa_", "sigma_", "theta0_")) and name not in ("kappa_leg", "sigma_leg"):
+            elif name.startswith(("kappa_", "sigma_", "theta0_")) and name not in shared + ("kappa0_set", "kappa0_mode",
+                                                                                          "kappa0_scale"):
                 trial.joint[name] = v
             else:
                 setattr(trial, name, v)
@@ -255,7 +262,7 @@ class BodyUnit(Unit):
         if self.model is None:
             wi = _waist_inertias(self.p, self.td, self._q_standing())
             computed = wi["kappa0_ground"] if p.kappa0_mode == 1.0 else wi["kappa0"]
-            self.kappa0 = computed if math.isnan(p.kappa0_set) else p.kappa0_set
+            self.kappa0 = p.kappa0_scale * (computed if math.isnan(p.kappa0_set) else p.kappa0_set)
             self.waist_info = wi
         w = 2 * math.pi * p.f
         kw, sw = self.kappa0 * w * w, 2 * self.kappa0 * p.zeta0 * w     # Eq. (8)

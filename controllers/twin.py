@@ -106,14 +106,16 @@ class PhaseResetCPGTwin:
             raise ParameterError("swing_height must be >= 0")
         if not (p["hip_height"] - p["swing_height"] > abs(p["l1"] - p["l2"])):
             raise ParameterError("swing_height: the swing apex must stay more than |l1 - l2| below the hip")
-        if not fin(p["x_offset"]):
-            raise ParameterError("x_offset must be finite")
+        for n in ("x_offset", "x_offset_fore", "x_offset_hind"):
+            if not fin(p[n]):
+                raise ParameterError(f"{n} must be finite")
         r_max = p["reach_fraction"] * (p["l1"] + p["l2"])
-        x_far = abs(p["x_offset"]) + 0.5 * p["D"]
-        r_far = math.sqrt(x_far * x_far + p["hip_height"] * p["hip_height"])
-        if r_far > r_max:
-            raise ParameterError(f"D = {p['D']} m, hip_height = {p['hip_height']} m: stance-line end "
-                                 f"{r_far} m from the hip is beyond the reach {r_max} m")
+        for i in (0, 2):
+            x_far = abs(self.x_offset(i)) + 0.5 * p["D"]
+            r_far = math.sqrt(x_far * x_far + p["hip_height"] * p["hip_height"])
+            if r_far > r_max:
+                raise ParameterError(f"D = {p['D']} m, hip_height = {p['hip_height']} m: stance-line end "
+                                     f"{r_far} m from the hip is beyond the reach {r_max} m")
         if not (p["descent_rate"] >= 0.0 and fin(p["descent_rate"])):
             raise ParameterError("descent_rate must be >= 0")
         if not (p["debounce_time"] >= 0.0 and fin(p["debounce_time"])):
@@ -143,6 +145,11 @@ class PhaseResetCPGTwin:
             self._unpack()
             raise
         self._update_outputs()
+
+    def x_offset(self, i: int) -> float:
+        """The forward shift of limb i's stance-line centre (model.c: x_offset)."""
+        p = self.p
+        return p["x_offset"] + (p["x_offset_fore"] if i < 2 else p["x_offset_hind"])
 
     # ---------- Eq. 3 ----------
     def omega(self) -> float:
@@ -197,8 +204,9 @@ class PhaseResetCPGTwin:
         p = self.p
         phi = self.phi[i]
         z_line = -p["hip_height"]
-        x_pep = p["x_offset"] - 0.5 * D_eff
-        x_aep = p["x_offset"] + 0.5 * D_eff
+        x0 = self.x_offset(i)
+        x_pep = x0 - 0.5 * D_eff
+        x_aep = x0 + 0.5 * D_eff
         mode = self.mode[i]
         if mode == SWING:  # upper arc of the closed curve
             u = phi / phi_aep
@@ -244,7 +252,7 @@ class PhaseResetCPGTwin:
         self.phi = [p[f"phi0_{i}"] for i in range(1, 5)]
         self.mode = [STANCE if self.phi[i] >= phi_aep else SWING for i in range(N)]
         self.phi_start = [phi_aep] * N
-        self.lp = [(p["x_offset"] + 0.5 * self.stride(0.0), -p["hip_height"]) for _ in range(N)]
+        self.lp = [(self.x_offset(i) + 0.5 * self.stride(0.0), -p["hip_height"]) for i in range(N)]
         self.t_last_touch = [0.0] * N
         self.armed = [False] * N
         self.landings = np.zeros(N, dtype=int)

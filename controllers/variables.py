@@ -134,6 +134,10 @@ def _build(variant: str = "PhaseResetCPG") -> list[Variable]:
       description="depth of the stance line below the hip")
     P("x_offset", "Real", variability="tunable", c_field="par.x_offset", unit="m", start=0.0,
       description="forward shift of the stance-line centre from below the hip")
+    P("x_offset_fore", "Real", variability="tunable", c_field="par.x_offset_fore", unit="m", start=0.0,
+      description="extra forward shift of the forelimbs' stance line (limbs 1, 2), added to x_offset")
+    P("x_offset_hind", "Real", variability="tunable", c_field="par.x_offset_hind", unit="m", start=0.0,
+      description="extra forward shift of the hindlimbs' stance line (limbs 3, 4), added to x_offset")
     P("descent_rate", "Real", variability="tunable", c_field="par.descent_rate", unit="m/s",
       start=math.pi * 0.015 / 0.1,
       description="late-foot descent speed below the stance line at dphi/dt = omega; "

@@ -36,6 +36,11 @@ static double wrap_2pi(double phi) {
 
 static int knee_dir(const CPGParameters *p, int i) { return i < 2 ? p->knee_dir_fore : p->knee_dir_hind; }
 
+/* the forward shift of limb i's stance-line centre from below its hip */
+static double x_offset(const CPGParameters *p, int i) {
+    return p->x_offset + (i < 2 ? p->x_offset_fore : p->x_offset_hind);
+}
+
 /* ---------- parameter check ---------- */
 
 #define FAIL(...) do { snprintf(msg, msg_len, __VA_ARGS__); return 1; } while (0)
@@ -64,12 +69,17 @@ int cpg_check_parameters(const CPGParameters *p, char *msg, size_t msg_len) {
         FAIL("swing_height = %g m with hip_height = %g m: the swing apex must stay more than |l1 - l2| = %g m "
              "below the hip", p->swing_height, p->hip_height, fabs(p->l1 - p->l2));
     if (!isfinite(p->x_offset)) FAIL("x_offset = %g m must be finite", p->x_offset);
+    if (!isfinite(p->x_offset_fore)) FAIL("x_offset_fore = %g m must be finite", p->x_offset_fore);
+    if (!isfinite(p->x_offset_hind)) FAIL("x_offset_hind = %g m must be finite", p->x_offset_hind);
     r_max = p->reach_fraction * (p->l1 + p->l2);
-    x_far = fabs(p->x_offset) + 0.5 * p->D;
-    r_far = sqrt(x_far * x_far + p->hip_height * p->hip_height);
-    if (r_far > r_max)
-        FAIL("D = %g m, hip_height = %g m, x_offset = %g m: stance-line end is %g m from the hip, beyond the reach "
-             "reach_fraction*(l1+l2) = %g m", p->D, p->hip_height, p->x_offset, r_far, r_max);
+    for (i = 0; i < CPG_N_LIMBS; i += 2) {
+        x_far = fabs(x_offset(p, i)) + 0.5 * p->D;
+        r_far = sqrt(x_far * x_far + p->hip_height * p->hip_height);
+        if (r_far > r_max)
+            FAIL("D = %g m, hip_height = %g m, x_offset = %g m (%s): stance-line end is %g m from the hip, beyond "
+                 "the reach reach_fraction*(l1+l2) = %g m", p->D, p->hip_height, x_offset(p, i),
+                 i < 2 ? "fore, with x_offset_fore" : "hind, with x_offset_hind", r_far, r_max);
+    }
     if (!(p->descent_rate >= 0.0 && isfinite(p->descent_rate)))
         FAIL("descent_rate = %g m/s must be >= 0", p->descent_rate);
     if (!(p->debounce_time >= 0.0 && isfinite(p->debounce_time)))
@@ -171,7 +181,8 @@ static void tip_target(const CPGModel *m, int i, double D_eff, double phi_aep, d
     const CPGParameters *p = &m->par;
     double phi = m->st.phi[i];
     double z_line = -p->hip_height;
-    double x_pep = p->x_offset - 0.5 * D_eff, x_aep = p->x_offset + 0.5 * D_eff;
+    double x0 = x_offset(p, i);
+    double x_pep = x0 - 0.5 * D_eff, x_aep = x0 + 0.5 * D_eff;
     if (m->st.mode[i] == CPG_SWING) {
         /* upper arc of the closed curve: u = 0 at PEP (phi = 0), u = 1 at AEP (phi = phi_AEP) */
         double u = phi / phi_aep;
@@ -241,7 +252,7 @@ void cpg_initialize(CPGModel *m) {
         m->st.armed[i] = 0;
         m->st.t_last_touch[i] = 0.0;
         m->st.phi_start[i] = phi_aep;
-        m->st.lp_x[i] = p->x_offset + 0.5 * stride(p, 0.0); /* LP = AEP */
+        m->st.lp_x[i] = x_offset(p, i) + 0.5 * stride(p, 0.0); /* LP = AEP */
         m->st.lp_z[i] = -p->hip_height;
         m->st.mode[i] = p->phi0[i] >= phi_aep ? CPG_STANCE : CPG_SWING;
         m->out.landings[i] = 0;

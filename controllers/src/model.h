@@ -25,6 +25,7 @@ typedef struct {
     double clamp_delta_13;             /* rad, the Delta_13 = Delta_24 the clamp holds */
     double ramp_time;                  /* s */
     double swing_height, hip_height, x_offset; /* m */
+    double x_offset_fore, x_offset_hind; /* m, added to x_offset for limbs 1, 2 and 3, 4 */
     double descent_rate;               /* m/s */
     double debounce_time;              /* s */
     double arm_fraction;               /* 1 */
