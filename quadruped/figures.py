@@ -279,8 +279,11 @@ def bifurcation(fps: pd.DataFrame, param: str):
         f = fps[fps["stable"] == stable]
         ax.plot(f["value"], f["delta_13"], "o", ms=7, mfc=m, mec="k", ls="", label="stable" if stable else
                 "unstable")
-    _paper_lines(ax, *WALK_TROT_BAND)
-    ax.set(xlabel=parameter_label(param), ylabel="fixed point " + D13 + "* (rad)", ylim=WALK_TROT_BAND)
+    lo, hi = WALK_TROT_BAND if fps["delta_13"].between(*WALK_TROT_BAND).all() else (0, TWO_PI)
+    _paper_lines(ax, lo, hi)
+    ax.set(xlabel=parameter_label(param), ylabel="fixed point " + D13 + "* (rad)", ylim=(lo, hi))
+    if hi - lo > 5:
+        _circle_ticks(ax)
     ax.legend(loc="lower left")
     fig.tight_layout()
     return fig
