@@ -235,6 +235,9 @@ def test_cli_index_of_many_studies(trot, fig7, capsys):
     assert "not_a_study" not in index
     assert "unsettled" in index and "not measured" in index
     assert index.count("class='card study'") == len([p for p in root.iterdir() if (p / "manifest.json").is_file()])
+    assert main(["report", str(root), "--format", "md"]) == 0
+    md = (root / "index.md").read_text()
+    assert "## [trot](trot/report.md)" in md and (root / "trot" / "report.md").is_file()
 
 
 def test_index_lists_a_broken_study_folder_and_reports_the_others(trot, tmp_path, capsys):
