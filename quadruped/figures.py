@@ -214,10 +214,10 @@ def return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
     w = max(3.4 * cols + 0.4, 6.0)
     fig, axes = _new(rows, cols, figsize=(w, max(3.3 * rows + 0.3, w / cols * 0.95 if cols == 1 else 0)),
                      squeeze=False)
-    lo, hi = WALK_TROT_BAND
-    if len(pairs):
-        lo = min(lo, float(pairs["x"].quantile(0.02)))
-        hi = max(hi, float(pairs["x"].quantile(0.98)))
+    lo, hi = WALK_TROT_BAND     # where the walk and trot fixed points are (Fig. 7a); others widen it
+    if len(fps):
+        lo = min(lo, float(fps["delta_13"].min()) - 0.2)
+        hi = max(hi, float(fps["delta_13"].max()) + 0.2)
     for k, v in enumerate(values):
         ax = axes[k // cols][k % cols]
         p = pairs[pairs["value"] == v] if v is not None else pairs
@@ -418,8 +418,10 @@ def study_figures(d) -> list[Figure]:
         if len(d.fixed_points):
             out.append(Figure("fig7b_fixed_points", "Stable and unstable gaits against the parameter",
                               bifurcation(d.fixed_points, param), "Fig. 7b"))
-        out.append(Figure("clamp_and_release", "Δ13 at RH touchdown around the release of each clamp (the maps "
-                          "use the touchdowns after it)", clamp_and_release(ev, runs, param), "cf. Fig. 7"))
+        else:   # no fixed point resolved: show the data the maps were read from
+            out.append(Figure("clamp_and_release", "Δ13 at RH touchdown around the release of each clamp (the "
+                              "maps use the touchdowns after it; no fixed point was resolved)",
+                              clamp_and_release(ev, runs, param), "cf. Fig. 7"))
     if not d.has_levels and not d.has_map:
         out.append(Figure("delta13_vs_time", "Δ13 at each RH touchdown over time",
                           delta13_time(ev, runs, d.skip_s, d.n_strides), "cf. Figs. 5a-7"))
