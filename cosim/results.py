@@ -230,6 +230,13 @@ class ResultStore:
         frames = [f for f in frames if len(f.columns)]
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
+    def tables_of(self, run_id: str) -> dict[str, pd.DataFrame]:
+        """A complete run's part tables by name (empty if the run is not complete)."""
+        row = self.run_row(run_id)
+        if row is None:
+            return {}
+        return {t: self.read(t, [run_id]) for t in filter(None, str(row.get("parts", "")).split(","))}
+
     def table_names(self, run_ids: list[str] | None = None) -> list[str]:
         """'runs' plus every part table that some complete run wrote."""
         names: set[str] = set()

@@ -36,6 +36,8 @@ def cmd_run(a) -> int:
     local = 1 if (a.serial or a.scheduler or a.dask) else min(a.workers or os.cpu_count() or 1, len(study.runs()))
     prestart(study, local)  # the run processes import while the study is validated and planned
     validate(study)
+    if study.kind == "calibrate":
+        return _calibrate(study, out, a)
     res = run_study_outcome(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
                             scheduler=a.scheduler, timeout_s=a.timeout, force=a.force,
                             retry_failed=a.retry_failed, dask=a.dask)
@@ -47,6 +49,23 @@ def cmd_run(a) -> int:
         from .report import write_report
         print(f"report: {write_report(out)}")
     return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
+
+
+def _calibrate(study, out: Path, a) -> int:
+    from .identify import best_trial, calibration_plan, run_calibration
+    table = run_calibration(study, out, progress=not a.no_progress, serial=a.serial, workers=a.workers,
+                            scheduler=a.scheduler, timeout_s=a.timeout, force=a.force, retry_failed=a.retry_failed,
+                            dask=a.dask)
+    best = best_trial(table)
+    plan = calibration_plan(study)
+    print(f"{len(table)} trial(s) in {out}: best trial {int(best['trial'])}, score D = {best['score']:.3f}; "
+          f"its parameters in {out / 'best.toml'}")
+    for t in plan.targets:
+        print(f"  {t.spec.name}: wanted {t.value:g} ± {t.tol:g}, measured {best.get('metric.' + t.spec.name)}")
+    if a.report:
+        from .report import write_report
+        print(f"report: {write_report(out)}")
+    return EXIT_OK
 
 
 def cmd_validate(a) -> int:
@@ -105,6 +124,8 @@ def cmd_fmu_build(a) -> int:
 def cmd_status(a) -> int:
     from .runs import status
     d = Path(a.dir)
+    if (d / "calibration.json").is_file():
+        return _calibration_status(d)
     st = status(d)
     runs = st["manifest"]["runs"]
     status = st["status"]
@@ -129,6 +150,20 @@ def cmd_status(a) -> int:
     return EXIT_OK
 
 
+def _calibration_status(d: Path) -> int:
+    from .identify import calibration_status
+    st = calibration_status(d)
+    print(f"{d}: calibration '{st['study']}': {st['complete']} of {st['trials']} trials complete"
+          + (f", {st['pending']} asked and pending" if st["pending"] else "")
+          + (f"; best trial {st['best_trial']}, score D = {st['best_score']:.3f}" if st["best_trial"] is not None
+             else ""))
+    if st["holder"]:
+        print(f"  in use: {st['holder']}")
+    for b in st["batches"]:
+        print(f"  {b['name']}: {b['ok']} of {b['runs']} runs done" + (f", {b['failed']} failed" if b["failed"] else ""))
+    return EXIT_OK
+
+
 def cmd_report(a) -> int:
     from .report import incomplete_runs, study_folders, write_index, write_report
     from cosim.results import read_manifest
@@ -145,7 +180,8 @@ def cmd_report(a) -> int:
                       f"rerun the study to recompute it", file=sys.stderr)
         print(path)
         return EXIT_OK
-    read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
+    if not (d / "calibration.json").is_file():
+        read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
     path = write_report(a.dir, a.output, a.format)
     for rid, why in incomplete_runs(a.dir).items():
         print(f"cosim: warning: run {rid} is incomplete ({why}) and left out of the report; rerun the study "
@@ -154,16 +190,23 @@ def cmd_report(a) -> int:
     return EXIT_OK
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
-                                "Exudyn body + controller FMU, studies, reports.")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
-                       "folder are kept and not recomputed.")
-    r.add_argument("study", help="study TOML file")
-    r.add_argument("--out", help="output folder (default results/<study>)")
-    r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
-    r.add_argument("--report", action="store_true", help="write report.html when done")
+def cmd_reproduce(a) -> int:
+    from cosim.batch import check_options
+    from .reproduce import reproduce, write_reproduction_report
+    check_options(a.workers, a.scheduler, a.timeout)
+    out = Path(a.out) if a.out else Path("results") / ("reproduce-quick" if a.quick else "reproduce")
+    setting = Path(a.setting) if a.setting else None
+    results = reproduce(out, quick=a.quick, setting=setting, progress=not a.no_progress, serial=a.serial,
+                        workers=a.workers, scheduler=a.scheduler, timeout_s=a.timeout, force=a.force,
+                        retry_failed=a.retry_failed, dask=a.dask)
+    for r in results:
+        print(f"{r.name}: {r.ok} of {r.total} runs ok" + (f", {r.failed} failed" if r.failed else "")
+              + f" ({r.wall_s / 60:.1f} min)")
+    print(f"report: {write_reproduction_report(out, results, a.quick, setting)}")
+    return EXIT_OK if all(r.ok == r.total for r in results) else EXIT_RUNS_FAILED
+
+
+def _execution_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--no-progress", action="store_true", help="no progress output")
     g = r.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, help="run processes on this machine (default: one per core)")
@@ -177,9 +220,33 @@ def parser() -> argparse.ArgumentParser:
                    "(or study): its old runs are moved to DIR/superseded/")
     r.add_argument("--retry-failed", action="store_true", help="rerun every failed run (transient failures such "
                    "as timeouts and crashes are always retried)")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
+                                "Exudyn body + controller FMU, studies, reports.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
+                       "folder are kept and not recomputed.")
+    r.add_argument("study", help="study TOML file")
+    r.add_argument("--out", help="output folder (default results/<study>)")
+    r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
+    r.add_argument("--report", action="store_true", help="write report.html when done")
+    _execution_options(r)
     r.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum "
                    "duration")
     r.set_defaults(fn=cmd_run)
+    rr = sub.add_parser("reproduce", help="run the Fig. 5-8 studies and write one report with the scorecard",
+                        description="Run studies/fig5..fig8 (validated first, then one after another) into "
+                                    "OUT/<study>, write each study's report and OUT/report.html, whose first table "
+                                    "is the scorecard against the paper. Rerunning resumes.")
+    rr.add_argument("--quick", action="store_true", help="the studies' [quick] variants (at most ~10 min on 2 "
+                    "cores)")
+    rr.add_argument("--out", help="output folder (default results/reproduce or results/reproduce-quick)")
+    rr.add_argument("--setting", metavar="TOML", help="[UNIT.parameters] tables laid over every study, e.g. a "
+                    "calibration's best.toml (the merged studies are written to OUT/studies/)")
+    _execution_options(rr)
+    rr.set_defaults(fn=cmd_reproduce)
     st = sub.add_parser("status", help="done, failed and pending runs of an output folder",
                         description="Compare an output folder with its manifest: which runs are done, failed "
                                     "or still pending.")

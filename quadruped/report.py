@@ -450,11 +450,16 @@ class Report:
 def write_report(out_dir: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
     """Write DIR/report.html (or report.md with ``format="md"``), with figures/ and tables/ beside it."""
     out_dir = Path(out_dir)
-    rep = Report(out_dir)
     if format not in ("html", "md"):
         raise ValueError(f"report format {format!r}: choose html or md")
     path = Path(path) if path else out_dir / f"report.{format}"
     path.parent.mkdir(parents=True, exist_ok=True)
+    from . import identify_report as ir
+    if ir.kind_of(out_dir):  # a sensitivity analysis or a calibration
+        text = ir.html_report(out_dir, path.parent) if format == "html" else ir.markdown_report(out_dir, path.parent)
+        path.write_text(text, encoding="utf-8")
+        return path
+    rep = Report(out_dir)
     path.write_text(rep.html(path.parent) if format == "html" else rep.markdown(path.parent), encoding="utf-8")
     return path
 

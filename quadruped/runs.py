@@ -19,10 +19,12 @@ from .study import Study, StudyError, load_study
 
 def batch(study: Study) -> Batch:
     """The study's runs with their full identities, and what the manifest records about the study."""
-    runs = plan_runs(study.runs())
     about = {"study_file": str(study.path), "study_text": study.text, "quick": study.quick, "kind": study.kind,
              "analysis": study.analysis()}
-    return Batch(study.name, runs, about, source=str(study.path))
+    if study.kind == "sensitivity":  # the samples' evaluations, with which runs make which metric
+        from .identify import sensitivity_batch
+        return sensitivity_batch(study, about)
+    return Batch(study.name, plan_runs(study.runs()), about, source=str(study.path))
 
 
 def prestart(study: Study, workers: int = 1) -> None:
@@ -38,7 +40,11 @@ def _light(cfg):
 
 
 def run_study_outcome(study: Study, out_dir: Path, **kw) -> StudyOutcome:
-    return run_batch(batch(study), Path(out_dir), **kw)
+    out = run_batch(batch(study), Path(out_dir), **kw)
+    if study.kind == "sensitivity":
+        from .identify import finish_sensitivity
+        finish_sensitivity(study, Path(out_dir))
+    return out
 
 
 def run_study(study: Study, out_dir: Path, progress: bool = True, stream=None, serial: bool = True,

@@ -28,9 +28,12 @@ from cosim.config import ObserverSpec, Ramp, Record, RunConfig, ScheduleEvent, U
 from cosim.system import Connection
 
 from . import builtins as B
+from . import parameters as P
 from .paper import TWO_PI, initial_phases, stance_duration
 
-KINDS = ("single", "grid", "ramp", "return_map", "nested")
+KINDS = ("single", "grid", "ramp", "return_map", "nested", "sensitivity", "calibrate")
+#: kinds whose runs are evaluations of parameter sets (quadruped.identify)
+IDENTIFY_KINDS = ("sensitivity", "calibrate")
 SYSTEM_FILE = Path(__file__).with_name("system.toml")
 
 #: Longest run accepted without ``--allow-long`` (simulated s): 6e6 steps at 0.1 ms, about 15 min of one
@@ -47,7 +50,7 @@ NUM = (int, float)
 _UNIT_KEYS = {"type": str, "fmu": str, "parameters": dict, "contract": str}
 _SCHEMA: dict[str, dict[str, type | tuple]] = {
     "study": {"name": str, "kind": str, "duration_s": NUM, "step_size_s": NUM, "scheme": str, "description": str,
-              "order": list},
+              "order": list, "system": str},
     "initial": {"delta_13": NUM, "phi_1": NUM},
     "record": {"timeseries": list, "every_steps": int, "min_off_s": NUM},
     "analysis": {"n_strides": int, "tol_rad": NUM, "skip_s": NUM, "bandwidth_rad": NUM},
@@ -57,6 +60,10 @@ _SCHEMA: dict[str, dict[str, type | tuple]] = {
     "return_map": {"parameter": str, "values": list, "clamp_delta_13": list, "clamp_gain": NUM, "clamp_s": NUM,
                    "release_s": NUM, "transient_initial_delta_13": list, "transient_s": NUM},
     "nested": {"inner": str, "parameters": dict},
+    "sensitivity": {"method": str, "trajectories": int, "levels": int, "seed": int, "parameters": dict,
+                    "metrics": (dict, str)},
+    "calibrate": {"sampler": str, "trials": int, "batch": int, "seed": int, "parameters": dict,
+                  "targets": (dict, str)},
 }
 _CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joints": list}
 
@@ -103,9 +110,9 @@ def _expand_connection(c: dict) -> list[Connection]:
     return out
 
 
-@lru_cache(maxsize=1)
-def _default_system_data() -> dict:
-    return tomllib.loads(SYSTEM_FILE.read_text(encoding="utf-8"))
+@lru_cache(maxsize=8)
+def _system_data(path: str) -> dict:
+    return tomllib.loads(Path(path).read_text(encoding="utf-8"))
 
 
 def quadruped_connections() -> list[Connection]:
@@ -113,13 +120,30 @@ def quadruped_connections() -> list[Connection]:
     return list(default_system().connections)
 
 
-def default_system() -> SystemDef:
-    """The default quadruped system (system.toml), FMUs not yet resolved."""
-    d = _default_system_data()
+def default_system(path: Path = SYSTEM_FILE) -> SystemDef:
+    """A system file (default: the quadruped's system.toml), FMUs not yet resolved."""
+    d = _system_data(str(path))
     units = {n: UnitDef(n, u.get("type", ""), u.get("fmu", ""), None, u.get("contract", ""))
-             for n, u in d["units"].items()}
-    conns = [c for t in d["connections"] for c in _expand_connection(t)]
-    return SystemDef(units, conns, list(d["order"]), [dict(o) for o in d["observers"]])
+             for n, u in d.get("units", {}).items()}
+    conns = [c for t in d.get("connections", []) for c in _expand_connection(t)]
+    return SystemDef(units, conns, list(d.get("order", list(units))), [dict(o) for o in d.get("observers", [])])
+
+
+def base_system(p: Path, data: dict) -> SystemDef:
+    """The system a study starts from: ``[study] system`` = "default" (the quadruped), "empty" (nothing:
+    the study names every unit), or a system file (relative to the study file)."""
+    which = data.get("study", {}).get("system", "default")
+    if which == "default":
+        return default_system()
+    if which == "empty":
+        return SystemDef({}, [], [], [])
+    f = Path(which) if Path(which).is_absolute() else p.parent / which
+    if not f.is_file():
+        raise StudyError(p, "study.system", f"system file not found: {f}")
+    try:
+        return default_system(f)
+    except (tomllib.TOMLDecodeError, KeyError, TypeError) as e:
+        raise StudyError(p, "study.system", f"{f}: not a system file ({e})") from None
 
 
 # ---------------------------------------------------------------- step 1: parse
@@ -138,7 +162,9 @@ def _check_keys(path: Path, where: str, table: dict, schema: dict) -> None:
 
 
 def _unit_names(data: dict) -> set[str]:
-    return set(default_system().units) | set(data.get("units", {}))
+    which = data.get("study", {}).get("system", "default") if isinstance(data.get("study"), dict) else "default"
+    default = set(default_system().units) if which == "default" else set()
+    return default | set(data.get("units", {}))
 
 
 def _check_schema(path: Path, data: dict, prefix: str = "", units: set[str] | None = None) -> None:
@@ -239,13 +265,15 @@ def parse_study(path: str | Path, text: str | None = None) -> tuple[Path, str, d
 
 # ---------------------------------------------------------------- step 2: validate
 
-_REPLACED_WHOLE = ("parameters",)  # under [grid] and [nested]: a quick variant's axes replace the full ones
+#: tables whose keys a quick variant replaces whole (its axes, parameter box, metrics, targets)
+_REPLACED_WHOLE = {"grid": ("parameters",), "nested": ("parameters",),
+                   "sensitivity": ("parameters", "metrics"), "calibrate": ("parameters", "targets")}
 
 
 def _deep_merge(a: dict, b: dict, depth: int = 0, table: str = "") -> dict:
     out = copy.deepcopy(a)
     for k, v in b.items():
-        whole = depth == 1 and table in ("grid", "nested") and k in _REPLACED_WHOLE
+        whole = depth == 1 and k in _REPLACED_WHOLE.get(table, ())
         if isinstance(v, dict) and isinstance(out.get(k), dict) and not whole:
             out[k] = _deep_merge(out[k], v, depth + 1, k if depth == 0 else table)
         else:
@@ -276,8 +304,10 @@ def _resolve_fmu(p: Path, fld: str, ref: str) -> Path:
 
 
 def resolve_system(p: Path, data: dict) -> SystemDef:
-    """The study's system: the default quadruped system with the study's units, connections, order."""
-    sysd = default_system()
+    """The study's system: its base system (the quadruped's by default) with the study's units,
+    connections and order."""
+    sysd = base_system(p, data)
+    base_units = set(sysd.units)
     declared = dict(data.get("units", {}))
     for name in list(sysd.units) + list(declared):
         short = data.get(name, {})
@@ -304,15 +334,17 @@ def resolve_system(p: Path, data: dict) -> SystemDef:
     if extra:
         fed = {c.dst for c in extra}
         sysd.connections = [c for c in sysd.connections if c.dst not in fed] + extra
-    added = [n for n in sysd.units if n not in default_system().units]
+    added = [n for n in sysd.units if n not in base_units]
     order = data["study"].get("order")
     if order is not None:
         if sorted(order) != sorted(sysd.units):
             raise StudyError(p, "study.order", f"must list every unit once: {', '.join(sysd.units)}; got {order!r}")
         sysd.order = list(order)
-    elif added:
+    elif added and len(sysd.units) > len(added):
         raise StudyError(p, "study.order", f"the study adds unit(s) {', '.join(added)}: give the stepping order, "
                                            f"e.g. order = {list(sysd.order[:1]) + added + sysd.order[1:]!r}")
+    elif added:
+        sysd.order = list(sysd.units)  # an empty base: the order in which the study names its units
     return sysd
 
 
@@ -355,7 +387,7 @@ def _warnings(data: dict) -> list[str]:
     """Accepted but suspicious values, said out loud."""
     out = []
     h = float(data["study"].get("step_size_s", 1e-4))
-    if h > BODY_STABLE_STEP_S:
+    if h > BODY_STABLE_STEP_S and "body" in _unit_names(data):
         out.append(f"study.step_size_s = {h!r} s is above {BODY_STABLE_STEP_S:g} s, the step at which the "
                    f"body's explicit RK4 is known to be stable (docs/body.md, Stability: the defaults diverge "
                    f"from 3e-4 s, stiff legs from 2e-4 s): runs may diverge")
@@ -382,6 +414,8 @@ class Study:
     quick: bool = False
     warnings: list[str] = field(default_factory=list)
     system: SystemDef | None = None
+    #: parameters fixed in every run ("unit.name", composites, controller.beta): an evaluation's parameter set
+    fixed: dict[str, Any] = field(default_factory=dict)
     _runs: list[RunConfig] | None = None
 
     @property
@@ -493,11 +527,29 @@ def _swing_duration(study: Study, d: _Draft) -> float:
     return t
 
 
-def _split(study: Study, fld: str, name: str) -> tuple[str, str]:
+def _split(study: Study, fld: str, name: str, composite: bool = False) -> tuple[str, str]:
+    """'unit.name' of a parameter (or, where ``composite``, of a composite parameter, quadruped.parameters)."""
     units = study.system.units
+    if composite and isinstance(name, str) and P.is_composite(name):
+        return tuple(name.split("."))  # type: ignore[return-value]
     if not isinstance(name, str) or name.count(".") != 1 or name.split(".")[0] not in units:
-        raise StudyError(study.path, fld, f"must be 'UNIT.NAME' with UNIT one of {', '.join(units)}, got {name!r}")
+        extra = f", or a composite: {', '.join(P.COMPOSITES)}" if composite else ""
+        raise StudyError(study.path, fld, f"must be 'UNIT.NAME' with UNIT one of {', '.join(units)}{extra}, "
+                                          f"got {name!r}")
+    if P.is_composite(name):
+        raise StudyError(study.path, fld, f"{name} is a composite parameter: it cannot be swept here (only in "
+                                          f"grid, nested, sensitivity and calibrate studies)")
     return tuple(name.split("."))  # type: ignore[return-value]
+
+
+def _values(path: Path, fld: str, full: str, xs) -> list:
+    """A sweep's values: numbers, or for a categorical composite the names of its choices."""
+    if P.is_composite(full) and P.COMPOSITES[full].choices:
+        if not isinstance(xs, list) or not xs or any(x not in P.COMPOSITES[full].choices for x in xs):
+            raise StudyError(path, fld, f"must be a non-empty list of {', '.join(P.COMPOSITES[full].choices)}, "
+                                        f"got {xs!r}")
+        return list(xs)
+    return _numbers(path, fld, xs)
 
 
 def _numbers(path: Path, fld: str, xs, n: int | None = None, allow_empty: bool = False) -> list[float]:
@@ -533,9 +585,17 @@ def _with_initial(study: Study, d: _Draft, delta_13: float | None) -> _Draft:
     return d
 
 
-def _set_fixed(study: Study, d: _Draft, unit: str, name: str, value: float) -> None:
+def _set_fixed(study: Study, d: _Draft, unit: str, name: str, value) -> None:
+    full = f"{unit}.{name}"
+    if P.is_composite(full):
+        for u, values in P.expand(full, value).items():
+            if u not in d.params:
+                raise StudyError(study.path, full, f"sets parameters of unit '{u}', which this study does not have")
+            d.set(u, values)
+        d.sweep[full] = value if isinstance(value, str) else float(value)
+        return
     d.set(unit, _assign(study, d, unit, name, value))
-    d.sweep[f"{unit}.{name}"] = float(value)
+    d.sweep[full] = float(value)
 
 
 def _deltas(study: Study, table: str, key: str) -> list[float | None]:
@@ -551,9 +611,23 @@ def _base(study: Study) -> _Draft:
     d = _Draft({n: dict(sorted(u.parameters.items())) for n, u in study.system.units.items()},
                int(round(float(s.get("duration_s", 0.0)) / h)))
     ini = study.data.get("initial", {})
+    if ini and "controller" not in d.params:
+        raise StudyError(study.path, "[initial]", "sets the controller's initial phases, but the study has no "
+                                                  "unit named 'controller'")
     if "delta_13" in ini:
         ph = initial_phases(ini["delta_13"], ini.get("phi_1", math.pi))
         d.set("controller", {k: v for k, v in ph.items() if k not in d.params["controller"]})
+    # an evaluation's parameter set (quadruped.identify): plain parameters first, the virtual β (which
+    # needs T_sw) last
+    for full in sorted(study.fixed, key=lambda k: (k in VIRTUAL, k)):
+        unit, name = _split(study, f"parameter {full}", full, composite=True)
+        v = study.fixed[full]
+        if full in VIRTUAL:
+            _check_swept_values(study.path, f"parameter {full}", unit, name, [v])
+        try:
+            _set_fixed(study, d, unit, name, v)
+        except ValueError as e:
+            raise StudyError(study.path, f"parameter {full}", str(e)) from None
     d.meta.update(kind=study.kind, initial_delta_13=float(ini["delta_13"]) if "delta_13" in ini else None,
                   direction="", sweep_parameter="", clamp_target_delta_13=None, release_t=None,
                   nested_parameter="", nested_value=None)
@@ -725,13 +799,16 @@ def expand(study: Study) -> list[RunConfig]:
     p, data = study.path, study.data
     base = _base(study)
     kind = study.kind
+    if kind in IDENTIFY_KINDS:  # the evaluations' runs: sub-studies of this one (quadruped.identify)
+        from .identify import configs
+        return configs(study)
     if kind == "single":
         drafts = [base]
     elif kind == "grid":
         axes = []
         for full, vals in data.get("grid", {}).get("parameters", {}).items():
-            unit, name = _split(study, f"grid.parameters.{full}", full)
-            axes.append((unit, name, _numbers(p, f"grid.parameters.{full}", vals)))
+            unit, name = _split(study, f"grid.parameters.{full}", full, composite=True)
+            axes.append((unit, name, _values(p, f"grid.parameters.{full}", full, vals)))
             _check_swept_values(p, f"grid.parameters.{full}", unit, name, axes[-1][2])
         drafts = []
         for d13 in _deltas(study, "grid", "initial_delta_13"):
@@ -754,8 +831,8 @@ def expand(study: Study) -> list[RunConfig]:
             raise StudyError(p, f"[{inner}]", f"a nested study with inner = '{inner}' needs a [{inner}] table")
         drafts = []
         for full, vals in n.get("parameters", {}).items():
-            unit, name = _split(study, f"nested.parameters.{full}", full)
-            nvals = _numbers(p, f"nested.parameters.{full}", vals)
+            unit, name = _split(study, f"nested.parameters.{full}", full, composite=True)
+            nvals = _values(p, f"nested.parameters.{full}", full, vals)
             _check_swept_values(p, f"nested.parameters.{full}", unit, name, nvals)
             for v in nvals:
                 b = base.copy()

@@ -1,0 +1,102 @@
+"""Composite parameters: one name a study sets, several unit parameters that must move together.
+
+A screening or a calibration varies quantities, not always single parameters: the knee arrangement
+sets the knee direction of both the body's initial posture and the controller's inverse
+kinematics; the depth of the stance line must match the body's standing posture; the left-right
+coupling of Eq. 9 has four gains. Each composite maps one value (a number, or a name for a
+categorical one) to the unit parameters it sets. They are used by grid, nested, sensitivity and
+calibrate studies (fixed within a run), not by ramps.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+#: The knee arrangements: (fore, hind) knee direction, +1 forward (theta2 > 0), -1 backward.
+KNEES = {"mirrored": (1, -1), "forward": (1, 1), "backward": (-1, -1), "animal": (-1, 1)}
+#: Total mass of one leg's two links (kg, Table I): leg_mass_split keeps it.
+LEG_MASS = 0.2
+#: kappa0 (kg m^2) of the post-hoc fit of docs/calibration.md: I_f + I_r, held constant.
+KAPPA0_FIT = 0.0484
+#: The conventions for kappa0 of Eq. 8 (body parameters kappa0_mode, kappa0_set): the paper says only
+#: that kappa0 is "a constant". held: the fit's 0.0484 kg m^2 whatever the body; feet: the roll mode of
+#: the halves rocking on their feet (the physical default); free: the free-free roll mode, legs locked.
+KAPPA0_CONVENTIONS = {"held": (1.0, KAPPA0_FIT), "feet": (1.0, math.nan), "free": (0.0, math.nan)}
+
+
+@dataclass(frozen=True)
+class Composite:
+    name: str
+    meaning: str
+    set: Callable[[object], dict[str, dict[str, float]]]
+    choices: tuple[str, ...] = field(default=())   # categorical when not empty
+    unit: str = ""                                  # of a numeric value
+
+    def values(self, value) -> dict[str, dict[str, float]]:
+        if self.choices and value not in self.choices:
+            raise ValueError(f"{self.name} = {value!r}: must be one of {', '.join(self.choices)}")
+        if not self.choices and (isinstance(value, (bool, str)) or not isinstance(value, (int, float))):
+            raise ValueError(f"{self.name} = {value!r}: must be a number")
+        return self.set(value)
+
+
+def _knees(v):
+    fore, hind = KNEES[v]
+    return {"body": {"knee_dir_fore": float(fore), "knee_dir_hind": float(hind)},
+            "controller": {"knee_dir_fore": fore, "knee_dir_hind": hind}}
+
+
+def _hip_height(v):
+    v = float(v)
+    return {"controller": {"hip_height": v}, "body": {"hip_height0": v, "stance_depth0": v}}
+
+
+def _left_right(v):
+    v = float(v)
+    return {"controller": {"K_1_2": v, "K_2_1": v, "K_3_4": v, "K_4_3": v}}
+
+
+def _leg_mass_split(v):
+    v = float(v)
+    if not 0 < v < 1:
+        raise ValueError(f"body.leg_mass_split = {v!r}: the upper link's share must lie in (0, 1)")
+    return {"body": {"m_upper": LEG_MASS * v, "m_lower": LEG_MASS * (1 - v)}}
+
+
+def _kappa0(v):
+    mode, value = KAPPA0_CONVENTIONS[v]
+    return {"body": {"kappa0_mode": mode, "kappa0_set": value}}
+
+
+def _contact_damping(v):
+    v = float(v)
+    return {"body": {"D_TL_x": v, "D_TL_y": v, "D_TL_z": v}}
+
+
+COMPOSITES: dict[str, Composite] = {c.name: c for c in (
+    Composite("system.knees", "knee arrangement of body posture and controller IK together: mirrored (fore "
+                              "forward, hind backward; the default), forward, backward, animal (fore backward, "
+                              "hind forward)", _knees, tuple(KNEES)),
+    Composite("system.hip_height", "depth of the stance line below the hip (controller.hip_height) and the "
+                                   "body's standing posture at it (hip_height0, stance_depth0)", _hip_height,
+              unit="m"),
+    Composite("controller.K_lr", "the left-right coupling of Eq. 9: K_1_2 = K_2_1 = K_3_4 = K_4_3", _left_right,
+              unit="1/s"),
+    Composite("body.leg_mass_split", f"the upper link's share of a leg's {LEG_MASS} kg (m_upper = {LEG_MASS} s, "
+                                     f"m_lower = {LEG_MASS} (1 - s))", _leg_mass_split, unit="1"),
+    Composite("body.kappa0_convention", "which kappa0 Eq. 8 uses (times kappa0_scale): held at the fit's "
+                                        f"{KAPPA0_FIT} kg m^2, the halves rocking on their feet, or the free-free "
+                                        "roll mode", _kappa0, tuple(KAPPA0_CONVENTIONS)),
+    Composite("body.D_TL", "the contact damping of Eq. A8, the same in x, y and z (D_TL_x, D_TL_y, D_TL_z)",
+              _contact_damping, unit="N s/m"),
+)}
+
+
+def is_composite(full_name: str) -> bool:
+    return full_name in COMPOSITES
+
+
+def expand(full_name: str, value) -> dict[str, dict[str, float]]:
+    """The unit parameters a composite sets: {unit: {parameter: value}}."""
+    return COMPOSITES[full_name].values(value)
