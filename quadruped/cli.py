@@ -81,9 +81,11 @@ def cmd_validate(a) -> int:
 
 def cmd_inspect(a) -> int:
     from cosim.fmu_unit import read_fmu_description, variables_from_description
+    if a.behaviour and not a.contract:
+        raise CliError("inspect --behaviour: give --contract quadruped-controller too")
     if a.contract:  # conformance table; exit 0 only when the FMU conforms
         from .contract import check_fmu
-        rep = check_fmu(a.fmu, a.contract)
+        rep = check_fmu(a.fmu, a.contract, behaviour=a.behaviour)
         print(rep.table())
         return EXIT_OK if rep.ok else EXIT_NONCONFORMING
     md = read_fmu_description(a.fmu)
@@ -260,10 +262,13 @@ def parser() -> argparse.ArgumentParser:
     v.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
     v.set_defaults(fn=cmd_validate)
     i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface, or "
-                       "with --contract check it against a contract (exit 0 only when it conforms, 1 if not).")
+                       "with --contract check it against a contract (exit 0 only when it conforms, 4 if not).")
     i.add_argument("fmu")
     i.add_argument("--contract", choices=["quadruped-controller"],
                    help="check conformance to this contract (docs/controller-contract.md) and print a table")
+    i.add_argument("--behaviour", action="store_true", help="with --contract: also drive the FMU alone with "
+                   "scripted contacts and check what the body needs (t = 0 posture, knee directions, phase rate, "
+                   "swing lift, stance direction, continuity, landing counters), PASS/FAIL with the numbers")
     i.set_defaults(fn=cmd_inspect)
     f = sub.add_parser("fmu", help="FMU tools", description="Build the built-in controller FMUs.")
     fs = f.add_subparsers(dest="fmu_cmd", required=True)

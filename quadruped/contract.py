@@ -25,6 +25,8 @@ from typing import Mapping, NamedTuple
 from cosim.unit import Variable
 
 OK, WARN, FAIL = "ok", "warning", "FAIL"
+#: wall-clock limit of the behavioural stage (about 3 s for the built-ins)
+BEHAVIOUR_TIMEOUT_S = 120.0
 REQUIRED, RECOMMENDED, OPTIONAL = "required", "recommended", "optional"
 
 
@@ -62,7 +64,11 @@ def _quadruped_variables() -> tuple[VarSpec, ...]:
                   f"target angle of joint {j} of limb {i}") for i in L for j in (1, 2)]
     v += [VarSpec("T_sw", "Real", "parameter", "s", REQUIRED, "swing duration (Eq. 3); with T_st gives phi_AEP"),
           VarSpec("T_st", "Real", "parameter", "s", REQUIRED, "stance duration (Eq. 3); the speed knob of studies")]
-    v += [VarSpec("D", "Real", "parameter", "m", RECOMMENDED, "stride length AEP-PEP")]
+    v += [VarSpec("D", "Real", "parameter", "m", RECOMMENDED,
+                  "distance AEP-PEP of the stance line (the stride length is S = (T_sw + T_st)/T_st D, Eq. 3)")]
+    v += [VarSpec("ramp_time", "Real", "parameter", "s", OPTIONAL,
+                  "stride ramp: the AEP-PEP distance grows from 0 (standing, the t = 0 posture) to D over "
+                  "ramp_time; the quick studies shorten it", "stride-ramp")]
     v += [VarSpec(f"phi0_{i}", "Real", "parameter", "rad", RECOMMENDED,
                   f"initial phase of limb {i}; a study's [initial] delta_13 sets phi0_1..4") for i in L]
     v += [VarSpec(f"landings_{i}", "Integer", "output", "", OPTIONAL,
@@ -83,7 +89,23 @@ FEATURES = {
     "landing-counters": "landing events are the controller's own (else detected from the body's contacts)",
     "landing-phase": "the phase before a reset is recorded as phi_land",
     "clamp": "clamp-and-release return maps (kind = 'return_map', Fig. 7)",
+    "stride-ramp": "a study sets ramp_time (the quick variants shorten the start)",
 }
+
+#: What the body expects of a controller's behaviour (checked by quadruped.behaviour, PASS/FAIL with
+#: the measured numbers): the defaults of body_exudyn.params unless a study's body says otherwise.
+BEHAVIOUR = (
+    "at t = 0 the forward kinematics of theta_ref (links l_upper, l_lower = 0.08 m) puts every tip under "
+    "its hip (|x| <= 5 mm); a limb in stance (phase >= phi_AEP) at the body's stance depth stance_depth0 "
+    "(0.14 m, +- 1 mm), a limb in swing at most 30 mm above it",
+    "knees bend to the body's side: fore knees forward (theta2 > 0, knee_dir_fore = +1), hind knees backward "
+    "(theta2 < 0, knee_dir_hind = -1)",
+    "in free running (no contact) the phases advance at omega = 2 pi/(T_sw + T_st) (Eq. 3), within 2 %",
+    "on a flat ground at the stance depth, every swing lifts the tip at least 5 mm and every stance moves it "
+    "at least 10 mm backwards",
+    "no joint target changes by more than 0.02 rad in one 0.1 ms step (what the PD joints can follow)",
+    "a landing counter rises only on a step whose contact rose",
+)
 
 
 QUADRUPED_CONTROLLER = Contract("quadruped-controller", "2.0", 1e-4, _quadruped_variables())
@@ -125,7 +147,7 @@ class ConformanceReport:
         rows = sorted(self.rows, key=lambda r: order.get(r.status, 3))
         head = Row("item", "expected", "found", "status")
         cols = list(zip(*([head] + rows)))
-        w = [min(max(len(str(x)) for x in c), cap) for c, cap in zip(cols, (24, 40, 72, 7))]
+        w = [min(max(len(str(x)) for x in c), cap) for c, cap in zip(cols, (34, 44, 80, 7))]
 
         def fmt(r: Row) -> str:
             cells = [str(x) if len(str(x)) <= wi else str(x)[:wi - 1] + "…" for x, wi in zip(r, w)]
@@ -216,16 +238,88 @@ def _fmi_version(path) -> str | None:
     return root.get("fmiVersion")
 
 
+def study_parameter_names(study, unit: str = "controller") -> dict[str, list[str]]:
+    """The parameters of ``unit`` a study file names, in either variant (full and [quick]), with where:
+    its [UNIT.parameters] and [units.UNIT] tables, swept or screened 'UNIT.NAME' keys."""
+    from .study import parse_study
+    _, _, data = parse_study(study.path, study.text)
+    out: dict[str, list[str]] = {}
+
+    def add(names, where):
+        for n in names:
+            out.setdefault(n, [])
+            if where not in out[n]:
+                out[n].append(where)
+
+    for prefix, d in (("", data), ("quick.", data.get("quick", {}))):
+        if not isinstance(d, dict):
+            continue
+        add(d.get(unit, {}).get("parameters", {}) if isinstance(d.get(unit), dict) else {},
+            f"[{prefix}{unit}.parameters]")
+        add(d.get("units", {}).get(unit, {}).get("parameters", {}), f"[{prefix}units.{unit}]")
+        for table, key in (("grid", "parameters"), ("nested", "parameters"), ("sensitivity", "parameters"),
+                           ("calibrate", "parameters")):
+            t = d.get(table, {})
+            names = t.get(key, {}) if isinstance(t, dict) else {}
+            add([k.split(".", 1)[1] for k in names if isinstance(k, str) and k.startswith(unit + ".")],
+                f"[{prefix}{table}.{key}]")
+        for table in ("ramp", "return_map"):
+            par = d.get(table, {}).get("parameter", "") if isinstance(d.get(table), dict) else ""
+            if isinstance(par, str) and par.startswith(unit + "."):
+                add([par.split(".", 1)[1]], f"[{prefix}{table}] parameter")
+    out.pop("beta", None)  # the virtual duty factor, set through T_st
+    return out
+
+
 def requirements(study) -> tuple[str, ...]:
-    """The optional contract features a study needs of its controller."""
+    """The optional contract features a study needs of its controller (either variant)."""
     inner = study.data.get("nested", {}).get("inner", "ramp") if study.kind == "nested" else study.kind
-    return ("clamp",) if inner == "return_map" else ()
+    need = ["clamp"] if inner == "return_map" else []
+    names = study_parameter_names(study)
+    for spec in QUADRUPED_CONTROLLER.variables:
+        if spec.feature and spec.causality == "parameter" and spec.name in names and spec.feature not in need:
+            need.append(spec.feature)
+    return tuple(need)
+
+
+def non_contract_parameters(study, contract: Contract = QUADRUPED_CONTROLLER) -> dict[str, list[str]]:
+    """The controller parameters a study sets that the contract does not list (a controller swapped in
+    may not have them): name -> where in the file (both variants)."""
+    known = {v.name for v in contract.variables if v.causality == "parameter"}
+    return {n: w for n, w in study_parameter_names(study).items() if n not in known}
 
 
 def check_fmu(path: str | os.PathLike, contract: Contract | str = QUADRUPED_CONTROLLER,
-              step_size_s: float | None = None, features: tuple[str, ...] = ()) -> ConformanceReport:
+              step_size_s: float | None = None, features: tuple[str, ...] = (), behaviour: bool = False,
+              parameters: Mapping[str, float] | None = None, posture=None) -> ConformanceReport:
     """Check an FMU file against *contract* (default: the quadruped controller). Never raises for a
-    bad FMU: every problem is a FAIL row. ``step_size_s`` is the master's step (default 1e-4 s)."""
+    bad FMU: every problem is a FAIL row. ``step_size_s`` is the master's step (default 1e-4 s).
+
+    ``behaviour``: when the interface conforms, also drive the FMU alone (quadruped.behaviour, in a
+    child process: a crashing FMU is a FAIL row) with ``parameters`` against the body ``posture``."""
+    rep = _check_interface(path, contract, step_size_s, features)
+    if behaviour:
+        rep.rows.extend(behaviour_rows(path, parameters, posture, step_size_s or 1e-4) if rep.ok else
+                        [Row("behaviour", "checked once the interface conforms", "not checked", FAIL)])
+    return rep
+
+
+def behaviour_rows(path, parameters=None, posture=None, h: float = 1e-4) -> list[Row]:
+    from cosim.child import ChildCrashed, ChildError, ChildTimeout, shared_child
+    try:
+        rows = shared_child().call("quadruped.behaviour:behaviour_task", (str(path), dict(parameters or {}),
+                                                                           posture, h), timeout_s=BEHAVIOUR_TIMEOUT_S)
+    except ChildCrashed as e:
+        return [Row("behaviour", "the FMU runs", f"the process crashed ({e.reason})", FAIL)]
+    except ChildError as e:
+        return [Row("behaviour", "the FMU runs", str(e).splitlines()[0][:200], FAIL)]
+    except ChildTimeout:
+        return [Row("behaviour", f"the scripted runs end within {BEHAVIOUR_TIMEOUT_S:g} s",
+                    "timed out (the FMU hangs or is very slow)", FAIL)]
+    return [Row(*r) for r in rows]
+
+
+def _check_interface(path, contract, step_size_s, features) -> ConformanceReport:
     import fmpy
 
     from cosim.fmu_unit import FmuLoadError, read_fmu_description, variables_from_description
@@ -268,8 +362,8 @@ def check_fmu(path: str | os.PathLike, contract: Contract | str = QUADRUPED_CONT
             rep.rows.append(Row("instances", "many per process", "canBeInstantiatedOnlyOncePerProcess = true: "
                                 "run each study run in its own process", WARN))
         if cs.needsExecutionTool:
-            rep.rows.append(Row("execution tool", "none needed", "needsExecutionTool = true (pythonfmu: needs the "
-                                "running Python)", WARN))
+            rep.rows.append(Row("execution tool", "none needed", "needsExecutionTool = true (pythonfmu: runs its "
+                                "script in a Python 3 of the importing process, or libpython3)", WARN))
     try:
         variables = variables_from_description(md)
     except ValueError as e:  # an unknown causality/variability string

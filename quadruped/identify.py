@@ -27,7 +27,7 @@ from __future__ import annotations
 import copy
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -246,18 +246,42 @@ class SensitivityPlan:
     levels: int
     seed: int
     trajectories: int
+    #: metrics declared with a target (value, tol): their distance |e| to it is analysed too
+    targets: list["Target"] = field(default_factory=list)
 
 
-def parse_metrics(table: Any, where: str) -> list[M.MetricSpec]:
+def parse_targets(table: Any, where: str, required: bool) -> list[tuple[M.MetricSpec, "Target | None"]]:
+    """Metric tables, each with a target (``value``, ``tol``, optional ``weight``): required for a
+    calibration, optional for a sensitivity analysis (which then also ranks the distance to it)."""
     if not isinstance(table, dict) or not table:
-        raise IdentifyError(where, "needs at least one metric, e.g. trot = {metric = \"attractor\", delta_13 = 3.1}, or "
-                                   "\"paper\" (quadruped.metrics.PAPER_TARGETS)")
+        raise IdentifyError(where, "needs at least one metric, e.g. trot = {metric = \"attractor\", delta_13 = 3.1"
+                                   + (", value = 3.1, tol = 0.15}" if required else "}")
+                                   + ", or \"paper\" (the paper's targets, quadruped.metrics.PAPER_TARGETS)")
     out = []
-    for name, t in table.items():
+    for name, spec in table.items():
+        fld = f"{where}.{name}"
+        if not isinstance(spec, dict):
+            raise IdentifyError(fld, f"must be a table like {{metric = \"attractor\", ...}}, got {spec!r}")
+        spec = dict(spec)
+        has = [k for k in M.TARGET_KEYS if k in spec]
+        target = None
+        if required or has:
+            try:
+                value, tol = float(spec.pop("value")), float(spec.pop("tol"))
+            except KeyError as e:
+                raise IdentifyError(f"{fld}.{e.args[0]}", "missing (a target needs value and tol)") from None
+            except (TypeError, ValueError):
+                raise IdentifyError(fld, "value and tol must be numbers") from None
+            weight = float(spec.pop("weight", 1.0))
+            if not (tol > 0 and weight > 0 and math.isfinite(value)):
+                raise IdentifyError(fld, f"tol and weight must be > 0 and value finite, got {value}, {tol}, {weight}")
         try:
-            out.append(M.parse_metric(name, t, f"{where}.{name}"))
+            ms = M.parse_metric(name, spec, fld)
         except M.MetricError as e:
             raise IdentifyError(e.field, e.message) from None
+        if required or has:
+            target = Target(ms, value, tol, weight)
+        out.append((ms, target))
     return out
 
 
@@ -269,7 +293,9 @@ def sensitivity_plan(study) -> SensitivityPlan:
     if method not in ("morris", "sobol"):
         raise IdentifyError("sensitivity.method", f"must be 'morris' or 'sobol', got {method!r}")
     space = parse_space(t.get("parameters"), "sensitivity.parameters", set(study.system.units))
-    specs = parse_metrics(M.named_tables(t.get("metrics"), targets=False), "sensitivity.metrics")
+    pairs = parse_targets(M.named_tables(t.get("metrics"), targets=True), "sensitivity.metrics", required=False)
+    specs = [spec for spec, _ in pairs]
+    targets = [tg for _, tg in pairs if tg is not None]
     r = int(t.get("trajectories", 6))
     levels = int(t.get("levels", 4))
     seed = int(t.get("seed", 1))
@@ -287,7 +313,7 @@ def sensitivity_plan(study) -> SensitivityPlan:
             raise IdentifyError("sensitivity.parameters", "Sobol indices need numeric parameters; use Morris for "
                                                           "categorical ones")
         X = ss.sample(problem, r, calc_second_order=False, seed=seed)
-    return SensitivityPlan(method, space, specs, X, levels, seed, r)
+    return SensitivityPlan(method, space, specs, X, levels, seed, r, targets)
 
 
 def sensitivity_param_sets(plan: SensitivityPlan) -> list[dict[str, Any]]:
@@ -295,39 +321,44 @@ def sensitivity_param_sets(plan: SensitivityPlan) -> list[dict[str, Any]]:
 
 
 def analyse_sensitivity(plan: SensitivityPlan, values: pd.DataFrame) -> pd.DataFrame:
-    """μ*, σ (Morris; or S1, ST for Sobol) and the ranking per metric. Morris trajectories with an
-    unmeasurable evaluation are left out (their number is reported); Sobol needs every evaluation."""
+    """μ*, σ (Morris; or S1, ST for Sobol) and the ranking per metric, and per target's distance |e|
+    (10 where not measurable: a fall counts). Morris trajectories with an unmeasurable evaluation are
+    left out of a metric's own row (their number is reported); Sobol needs every evaluation."""
     problem = plan.space.salib_problem()
     k = len(plan.space.names)
     rows = []
+    outputs = []
     for spec in plan.specs:
         Y = values[spec.name].to_numpy(dtype=float)
         if spec.options.get("missing") is not None:  # censored: the declared stand-in
             Y = np.where(np.isfinite(Y), Y, spec.options["missing"])
+        outputs.append((spec.name, Y))
+    for t in plan.targets:  # the distance to the target in tolerances, |e| (10 when not measurable)
+        outputs.append((f"{t.spec.name} |e|", np.array([abs(target_error(t, m)) for m in values[t.spec.name]])))
+    names = plan.space.names
+    for out, Y in outputs:
         if plan.method == "morris":
             from SALib.analyze import morris as ma
             traj = Y.reshape(-1, k + 1)
             keep = np.isfinite(traj).all(axis=1)
             if keep.sum() < 2:
-                for name in plan.space.names:
-                    rows.append({"metric": spec.name, "parameter": name, "mu_star": math.nan, "sigma": math.nan,
-                                 "mu": math.nan, "mu_star_conf": math.nan, "trajectories": int(keep.sum())})
+                rows += [{"metric": out, "parameter": n, "mu_star": math.nan, "sigma": math.nan, "mu": math.nan,
+                          "mu_star_conf": math.nan, "trajectories": int(keep.sum())} for n in names]
                 continue
             Xk = plan.X.reshape(-1, k + 1, k)[keep].reshape(-1, k)
             res = ma.analyze(problem, Xk, traj[keep].ravel(), num_levels=plan.levels, seed=plan.seed)
-            for i, name in enumerate(plan.space.names):
-                rows.append({"metric": spec.name, "parameter": name, "mu_star": float(res["mu_star"][i]),
-                             "sigma": float(res["sigma"][i]), "mu": float(res["mu"][i]),
-                             "mu_star_conf": float(res["mu_star_conf"][i]), "trajectories": int(keep.sum())})
+            rows += [{"metric": out, "parameter": n, "mu_star": float(res["mu_star"][i]),
+                      "sigma": float(res["sigma"][i]), "mu": float(res["mu"][i]),
+                      "mu_star_conf": float(res["mu_star_conf"][i]), "trajectories": int(keep.sum())}
+                     for i, n in enumerate(names)]
         else:
             from SALib.analyze import sobol as sa
             if not np.isfinite(Y).all():
-                raise IdentifyError(f"sensitivity.metrics.{spec.name}", f"Sobol indices need every evaluation: "
-                                                                        f"{int((~np.isfinite(Y)).sum())} failed")
+                raise IdentifyError(f"sensitivity.metrics.{out}", f"Sobol indices need every evaluation: "
+                                                                  f"{int((~np.isfinite(Y)).sum())} failed")
             res = sa.analyze(problem, Y, calc_second_order=False, seed=plan.seed)
-            for i, name in enumerate(plan.space.names):
-                rows.append({"metric": spec.name, "parameter": name, "S1": float(res["S1"][i]),
-                             "ST": float(res["ST"][i]), "ST_conf": float(res["ST_conf"][i])})
+            rows += [{"metric": out, "parameter": n, "S1": float(res["S1"][i]), "ST": float(res["ST"][i]),
+                      "ST_conf": float(res["ST_conf"][i])} for i, n in enumerate(names)]
     df = pd.DataFrame(rows)
     key = "mu_star" if plan.method == "morris" else "ST"
     df["rank"] = df.groupby("metric")[key].rank(ascending=False, method="min")
@@ -385,29 +416,8 @@ def calibration_plan(study) -> CalibrationPlan:
     space = parse_space(t.get("parameters"), "calibrate.parameters", set(study.system.units))
     if sampler == "cmaes" and any(c is not None for c in space.choices):
         raise IdentifyError("calibrate.sampler", "CMA-ES needs numeric parameters; use TPE for categorical ones")
-    tt = M.named_tables(t.get("targets"), targets=True)
-    if not isinstance(tt, dict) or not tt:
-        raise IdentifyError("calibrate.targets", "needs at least one target = {metric = ..., value = ..., tol = ...}, "
-                                                  "or \"paper\" (the paper's targets, quadruped.metrics.PAPER_TARGETS)")
-    targets = []
-    for name, spec in tt.items():
-        fld = f"calibrate.targets.{name}"
-        if not isinstance(spec, dict):
-            raise IdentifyError(fld, "must be a table")
-        spec = dict(spec)
-        try:
-            value, tol = float(spec.pop("value")), float(spec.pop("tol"))
-        except KeyError as e:
-            raise IdentifyError(f"{fld}.{e.args[0]}", "missing (a target needs value and tol)") from None
-        except (TypeError, ValueError):
-            raise IdentifyError(fld, "value and tol must be numbers") from None
-        weight = float(spec.pop("weight", 1.0))
-        if not (tol > 0 and weight > 0 and math.isfinite(value)):
-            raise IdentifyError(fld, f"tol and weight must be > 0 and value finite, got {value}, {tol}, {weight}")
-        try:
-            targets.append(Target(M.parse_metric(name, spec, fld), value, tol, weight))
-        except M.MetricError as e:
-            raise IdentifyError(e.field, e.message) from None
+    targets = [tg for _, tg in parse_targets(M.named_tables(t.get("targets"), targets=True), "calibrate.targets",
+                                             required=True)]
     trials, batch, seed = int(t.get("trials", 40)), int(t.get("batch", 2)), int(t.get("seed", 1))
     if trials < 1 or batch < 1:
         raise IdentifyError("calibrate", "trials and batch must be >= 1")

@@ -71,15 +71,24 @@ def status(out_dir: Path) -> dict:
 def validate(study: Study) -> list[int]:
     """Everything short of running: the contract of each unit that declares one, then every distinct
     run set-up built, connected and initialised in a child process. Raises ValidationError."""
-    from .contract import check_fmu, requirements
+    from .behaviour import Posture
+    from .contract import check_fmu, non_contract_parameters, requirements
     problems = []
     runs = study.runs()
     h = runs[0].step_size_s
+    first = {u.name: dict(u.parameters) for u in runs[0].units}
     for name, u in study.system.units.items():
         if u.contract and u.fmu_path is not None:
-            rep = check_fmu(u.fmu_path, u.contract, step_size_s=h, features=requirements(study))
+            # the interface, then the behaviour against this study's body (its first run's set-up)
+            posture = Posture.of_body(first.get("body")) if "body" in first else None
+            rep = check_fmu(u.fmu_path, u.contract, step_size_s=h, features=requirements(study), behaviour=True,
+                            parameters=first.get(name, {}), posture=posture)
             problems += [f"{name} FMU {u.fmu_path} ({name}.fmu): {r.item}: expected {r.expected}, found {r.found}"
                          for r in rep.problems]
+            for pname, where in non_contract_parameters(study).items():
+                print(f"cosim: warning: {study.path}: {name} parameter '{pname}' ({', '.join(where)}) is not in "
+                      f"the {u.contract} contract: a controller swapped in may not have it "
+                      f"(docs/controller-contract.md)", file=sys.stderr)
     if problems:
         raise ValidationError(problems, str(study.path))
     problems = check_setups_isolated(runs, str(study.path))
