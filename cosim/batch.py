@@ -176,38 +176,56 @@ def connect(scheduler: str, timeout_s: float = SCHEDULER_TIMEOUT_S):
 
 
 class _Bar:
-    """One status line over runs: done, failed, ETA, and the running runs' simulated progress."""
+    """Progress over runs: done out of total, failures so far, the ETA, and the running runs' own
+    progress. On a terminal a tqdm bar; otherwise one line per decile of the runs (a log file
+    stays short)."""
 
     def __init__(self, total: int, stream, enabled: bool):
-        self.total, self.stream, self.enabled = total, stream, enabled
+        self.total, self.stream, self.enabled = total, stream, enabled and total > 0
         self.done = self.failed = 0
         self.t0 = time.perf_counter()
         self.running: dict[str, float] = {}
         self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self._shown = 0       # runs finished as last shown
+        self._decile = 0      # non-TTY: deciles written
         self._last = 0.0
+        self._tqdm = None
+        if self.enabled and self.tty:
+            from tqdm import tqdm
+            self._tqdm = tqdm(total=total, file=stream, unit="run", dynamic_ncols=True, smoothing=0.1,
+                              bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs [{elapsed}<{remaining}]{postfix}")
+            self._tqdm.set_postfix_str("failed 0", refresh=False)
+
+    def _postfix(self) -> str:
+        run = " ".join(f"{r[:6]} {100 * f:.0f}%" for r, f in sorted(self.running.items())[:3])
+        return f"failed {self.failed}" + (f"; running {run}" if run else "")
 
     def update(self, force: bool = False) -> None:
         if not self.enabled:
             return
-        now = time.perf_counter()
-        if not force and now - self._last < (0.5 if self.tty else 30.0):
-            return
-        self._last = now
         n = self.done + self.failed
-        el = now - self.t0
-        eta = el / n * (self.total - n) if n else float("nan")
-        bar = "#" * int(25 * n / max(1, self.total))
-        run = " ".join(f"{r[:6]}:{100 * f:3.0f}%" for r, f in sorted(self.running.items())[:4])
-        line = (f"runs [{bar:<25}] {n}/{self.total} done {self.done} failed {self.failed} "
-                f"elapsed {el:5.0f} s ETA {eta:5.0f} s {run}")
-        self.stream.write(("\r" + line + "\033[K") if self.tty else line + "\n")
-        self.stream.flush()
+        now = time.perf_counter()
+        if self._tqdm is not None:
+            if n > self._shown:
+                self._tqdm.update(n - self._shown)
+                self._shown = n
+            if force or now - self._last >= 0.5:
+                self._last = now
+                self._tqdm.set_postfix_str(self._postfix())
+            return
+        while self._decile < 10 and n * 10 >= (self._decile + 1) * self.total:
+            self._decile += 1
+            el = now - self.t0
+            eta = el / n * (self.total - n) if n else float("nan")
+            self.stream.write(f"runs: {n}/{self.total} done ({10 * self._decile}%), {self.failed} failed, "
+                              f"elapsed {el:.0f} s, ETA {eta:.0f} s\n")
+            self.stream.flush()
 
     def close(self) -> None:
-        if self.enabled:
+        if self._tqdm is not None:
             self.update(force=True)
-            if self.tty:
-                self.stream.write("\n")
+            self._tqdm.close()
+            self._tqdm = None
 
 
 class _Running:
@@ -501,6 +519,9 @@ def _run_dask(todo: list[PlannedRun], source: str, finished, message, bar: "_Bar
     if own:
         cluster = _local_cluster(workers or os.cpu_count() or 1)
         client = Client(cluster)
+    if client.dashboard_link:  # once per batch, before any progress
+        bar.stream.write(f"Dask dashboard: {client.dashboard_link}\n")
+        bar.stream.flush()
     try:
         sub = Queue(PROGRESS_TOPIC, client=client)
         futures = {client.submit(dask_task, run, fmus, source, timeout_s, retries=1,

@@ -96,6 +96,10 @@ _CONTACT = [f"contact_{i}" for i in range(1, 5)]
 _COUNT = [f"landings_{i}" for i in range(1, 5)]
 
 
+class _NonFinite(Exception):
+    """An output is NaN or infinite (the body would fail at once)."""
+
+
 class _Driver:
     """One FMU instance through cosim's FmuUnit, stepped with given contacts."""
 
@@ -118,6 +122,10 @@ class _Driver:
         self.get_phase()
         if self.counters:
             self.get_count()
+        if not (np.isfinite(self.theta).all() and np.isfinite(self.phase).all()):
+            bad = [n for n, v in zip(_THETA + _PHASE, np.r_[self.theta, self.phase]) if not np.isfinite(v)]
+            raise _NonFinite(f"{bad[0]} = {np.r_[self.theta, self.phase][(_THETA + _PHASE).index(bad[0])]} at "
+                             f"t = {self.u.n * self.u.step_size:.4f} s")
 
     def step(self, contact: np.ndarray) -> None:
         self.contact[:] = contact
@@ -140,15 +148,19 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
                     h: float = 1e-4) -> list[Row]:
     """The behavioural rows of an FMU (see the module docstring). Never raises for a bad FMU: a
     failure to load, initialise or step is a FAIL row."""
-    from cosim.fmu_unit import FmuLoadError
+    from cosim.fmu_unit import FmuLoadError, FmuProcessConflict
     from cosim.unit import StepFailed, UnitError
     parameters = dict(parameters or {})
     posture = posture or Posture.of_body()
     rows: list[Row] = []
     try:
         free = _Driver(Path(fmu), parameters, h, "behaviour_free")
+    except FmuProcessConflict:
+        raise  # not the FMU's fault: another process must check it (behaviour_task)
     except (FmuLoadError, UnitError, StepFailed, OSError) as e:
         return [Row("behaviour", "the FMU instantiates and initialises", str(e)[:200], FAIL)]
+    except _NonFinite as e:
+        return [Row("outputs are finite", "finite theta_ref and phases", str(e), FAIL)]
     variables = free.u.variables
     T_sw, T_st = _param(variables, parameters, "T_sw"), _param(variables, parameters, "T_st")
     omega = 2 * math.pi / (T_sw + T_st)
@@ -202,6 +214,8 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
                         OK if err <= OMEGA_TOL else FAIL))
     except (StepFailed, UnitError) as e:
         rows.append(Row("free running", "steps without error", str(e)[:200], FAIL))
+    except _NonFinite as e:
+        rows.append(Row("outputs are finite", "finite theta_ref and phases (free running)", str(e), FAIL))
     finally:
         free.close()
 
@@ -210,6 +224,9 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
         g = _Driver(Path(fmu), parameters, h, "behaviour_ground")
     except (FmuLoadError, UnitError, StepFailed, OSError) as e:
         rows.append(Row("virtual ground", "the FMU instantiates again", str(e)[:200], FAIL))
+        return rows
+    except _NonFinite as e:
+        rows.append(Row("outputs are finite", "finite theta_ref and phases", str(e), FAIL))
         return rows
     try:
         n_total = int(round((ramp + GROUND_S) / h))
@@ -234,6 +251,9 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
                 cnt[n + 1] = g.count
     except (StepFailed, UnitError) as e:
         rows.append(Row("virtual ground", "steps without error", str(e)[:200], FAIL))
+        return rows
+    except _NonFinite as e:
+        rows.append(Row("outputs are finite", "finite theta_ref and phases (on the ground)", str(e), FAIL))
         return rows
     finally:
         g.close()
@@ -283,5 +303,11 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
 
 
 def behaviour_task(fmu: str, parameters: dict, posture: Posture | None, h: float, emit=None) -> list[tuple]:
-    """check_behaviour as a child-process task (cosim.child): a crashing FMU takes only the child."""
-    return [tuple(r) for r in check_behaviour(fmu, parameters, posture, h)]
+    """check_behaviour as a child-process task (cosim.child): a crashing FMU takes only the child; a
+    pythonfmu FMU whose script module this process already holds is checked in a fresh one."""
+    from cosim.child import NeedsFreshProcess
+    from cosim.fmu_unit import FmuProcessConflict
+    try:
+        return [tuple(r) for r in check_behaviour(fmu, parameters, posture, h)]
+    except FmuProcessConflict:
+        raise NeedsFreshProcess() from None

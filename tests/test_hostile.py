@@ -83,10 +83,13 @@ def parts_snapshot(out: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def faulty(tmp_path_factory):
     d = tmp_path_factory.mktemp("faulty")
+    # every fault only with swing_height >= 0.018: a study's first run (0.015) is healthy, so validation
+    # (which drives the controller alone with the first run's parameters) passes and the fault happens
+    # inside a run
     return {"segfault": faulty_fmus.segfaulting(d, 0.1, swing_height_at_least=0.018),
-            "nan_phases": faulty_fmus.nan_phases(d),
-            "nan_targets": faulty_fmus.nan_targets(d, 0.05),
-            "hang": faulty_fmus.hanging(d, 0.05)}
+            "nan_phases": faulty_fmus.nan_phases(d, swing_height_at_least=0.018),
+            "nan_targets": faulty_fmus.nan_targets(d, 0.05, swing_height_at_least=0.018),
+            "hang": faulty_fmus.hanging(d, 0.05, swing_height_at_least=0.018)}
 
 
 @pytest.fixture(scope="module")
@@ -244,13 +247,24 @@ def test_permanent_failures_are_kept_unless_retry_failed(tmp_path, capsys, cpg_f
 
 # ------------------------------------------------------------------ 2. faults stay inside their run
 
-def test_segfault_in_a_single_run_fails_that_run(tmp_path, capsys, faulty):
+def test_a_controller_that_crashes_alone_is_refused_at_validation(tmp_path, capsys, faulty):
+    """Validation drives the controller alone (the contract's behavioural stage) in a child process:
+    a crash there is a clear refusal, not a dead orchestrator."""
     p = study(tmp_path, faulty["segfault"], ctrl="swing_height = 0.02")
+    code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")
+    assert code == 2 and "behaviour" in err and "crash: signal 11 (SIGSEGV)" in err, (stdout, err)
+    assert str(p) in err
+    no_traceback(err)
+    assert not (tmp_path / "o" / "parts").exists()  # nothing ran
+
+
+def test_segfault_in_a_single_run_fails_that_run(tmp_path, capsys, faulty):
+    p = grid(tmp_path, faulty["segfault"], heights=(0.015, 0.02))
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")
     assert code == 3 and "crash: signal 11 (SIGSEGV)" in stdout, (stdout, err)
     no_traceback(err)
-    runs = pd.read_parquet(tmp_path / "o" / "runs.parquet")
-    assert runs["reason"].tolist() == ["crash: signal 11 (SIGSEGV)"]
+    runs = pd.read_parquet(tmp_path / "o" / "runs.parquet").set_index("sweep.controller.swing_height")
+    assert runs.loc[0.02, "reason"] == "crash: signal 11 (SIGSEGV)" and runs.loc[0.015, "status"] == "ok"
     # a rerun retries a crash (transient) and crashes again, still cleanly
     assert cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")[0] == 3
 
@@ -261,6 +275,8 @@ def test_segfault_in_a_study_fails_only_its_run(tmp_path, capsys, faulty, mode):
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress", mode)
     assert code == 3, (stdout, err)
     no_traceback(err)
+    assert err.count("Dask dashboard: http") == (1 if mode == "--dask" else 0)  # once, not per worker
+    assert "exudyn" not in err.lower()  # no import notes from any process
     runs = pd.read_parquet(tmp_path / "o" / "runs.parquet").set_index("sweep.controller.swing_height")
     assert runs.loc[0.02, "reason"] == "crash: signal 11 (SIGSEGV)"
     assert (runs.loc[[0.015, 0.016], "status"] == "ok").all()
@@ -268,7 +284,7 @@ def test_segfault_in_a_study_fails_only_its_run(tmp_path, capsys, faulty, mode):
 
 def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path, capsys, faulty, monkeypatch):
     monkeypatch.setattr("cosim.batch.KILL_GRACE_S", 1.0)
-    p = study(tmp_path, faulty["hang"])
+    p = grid(tmp_path, faulty["hang"], heights=(0.015, 0.02))
     t0 = time.time()
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress", "--timeout", "1")
     assert code == 3 and "timeout: killed after" in stdout, (stdout, err)
@@ -277,15 +293,17 @@ def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path, capsys, faulty, monkey
 
 @pytest.mark.parametrize("which, var", [("nan_phases", "phase_1"), ("nan_targets", "theta_ref_2_1")])
 def test_non_finite_outputs_fail_the_run_naming_unit_variable_and_time(tmp_path, capsys, faulty, which, var):
-    p = study(tmp_path, faulty[which])
+    p = grid(tmp_path, faulty[which], heights=(0.015, 0.02))
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")
     assert code == 3, (stdout, err)
-    reason = pd.read_parquet(tmp_path / "o" / "runs.parquet")["reason"].iloc[0]
+    runs = pd.read_parquet(tmp_path / "o" / "runs.parquet").set_index("sweep.controller.swing_height")
+    reason = runs.loc[0.02, "reason"]
     assert reason.startswith("nan:") and "'controller'" in reason and f"'{var}'" in reason and "t = " in reason, \
         reason
     ev = pd.read_parquet(tmp_path / "o" / "events.parquet") if (tmp_path / "o" / "events.parquet").exists() \
         else pd.DataFrame()
-    assert not len(ev) or ev.select_dtypes("number").notna().all().all()
+    ev = ev[ev["run_id"] == runs.loc[0.02, "run_id"]] if len(ev) else ev
+    assert not len(ev) or ev[["delta_13", "phase_1", "phase_3"]].notna().all().all()  # no NaN event recorded
 
 
 def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):
@@ -293,10 +311,18 @@ def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):
     fmu = build_builtin("PyOpenLoopGait", tmp_path)
     p = study(tmp_path, fmu, ctrl="T_st = -0.3").read_text().replace("ramp_time = 0.1", "")
     (tmp_path / "p.toml").write_text(p)
+    # validation drives the controller with the study's parameters: the FMU's own message refuses it
     code, stdout, err = cli(capsys, "run", tmp_path / "p.toml", "--out", tmp_path / "o", "--no-progress")
-    assert code == 3
-    reason = pd.read_parquet(tmp_path / "o" / "runs.parquet")["reason"].iloc[0]
-    assert "T_st = -0.3 must be > 0" in reason, reason
+    assert code == 2 and "T_st = -0.3 must be > 0" in err, err
+    no_traceback(err)
+    # a later run of a grid (validation drives the first run's set-up): the run fails with that message
+    g = study(tmp_path, fmu, kind="grid", tail='[grid]\nparameters = { "controller.T_st" = [0.3, -0.3] }\n',
+              file="g.toml").read_text().replace("ramp_time = 0.1", "")
+    (tmp_path / "g.toml").write_text(g)
+    code, stdout, err = cli(capsys, "run", tmp_path / "g.toml", "--out", tmp_path / "og", "--no-progress")
+    assert code == 3, err
+    runs = pd.read_parquet(tmp_path / "og" / "runs.parquet").set_index("sweep.controller.T_st")
+    assert "T_st = -0.3 must be > 0" in runs.loc[-0.3, "reason"], runs["reason"]
 
 
 def _py_variant(tmp_path: Path, tag: str, t_st: float) -> Path:

@@ -162,3 +162,41 @@ def test_core_is_independent_of_the_application(tmp_path):
                         "-k", "not independent"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
     assert " passed" in r.stdout and "error" not in r.stdout.lower().split("passed")[-1]
+
+
+class _Tty:
+    """A stream that says it is a terminal (tqdm's bar is drawn on it)."""
+
+    def __init__(self):
+        self.parts: list[str] = []
+
+    def isatty(self) -> bool:
+        return True
+
+    def write(self, s: str) -> int:
+        self.parts.append(s)
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_progress_is_one_line_per_decile_off_a_terminal_and_a_bar_on_one(tmp_path):
+    import io
+    import re
+    runs = plan_runs([replace_index(chain(steps=20, k=float(k)), k) for k in range(20)])
+    log = io.StringIO()
+    run_batch(Batch("deciles", runs), tmp_path / "a", progress=True, stream=log, serial=True)
+    lines = [l for l in log.getvalue().splitlines() if l.startswith("runs: ")]
+    assert [int(re.search(r"\((\d+)%\)", l).group(1)) for l in lines] == list(range(10, 101, 10))
+    assert lines[-1].startswith("runs: 20/20 done (100%), 0 failed")
+    tty = _Tty()
+    run_batch(Batch("bar", runs), tmp_path / "b", progress=True, stream=tty, serial=True)
+    text = "".join(tty.parts)
+    assert "20/20 runs" in text and "failed 0" in text and "\r" in text  # tqdm redraws one line
+    assert not any(l.startswith("runs: ") for l in text.splitlines())
+
+
+def replace_index(cfg: RunConfig, index: int) -> RunConfig:
+    from dataclasses import replace
+    return replace(cfg, index=index)

@@ -30,19 +30,23 @@ def segfaulting(tmp: Path, at_s: float = 0.1, swing_height_at_least: float = 0.0
                                      "{ volatile int *p = (volatile int *)0; *p = 1; }\n")
 
 
-def nan_phases(tmp: Path, at_s: float = 0.0) -> Path:
-    """Every phase output becomes NaN from t >= at_s on (the targets stay finite)."""
+def nan_phases(tmp: Path, at_s: float = 0.0, swing_height_at_least: float = 0.0) -> Path:
+    """Every phase output becomes NaN from t >= at_s on (the targets stay finite), when swing_height >=
+    the given value."""
     anchor = "        m->out.phase[i] = wrap_2pi(m->st.phi[i]);\n"
-    return _variant(tmp, "NanPhases", f"        if (cpg_elapsed(m) >= {at_s!r}) m->out.phase[i] = NAN;\n", anchor)
+    return _variant(tmp, "NanPhases", f"        if (cpg_elapsed(m) >= {at_s!r} && m->par.swing_height >= "
+                                      f"{swing_height_at_least!r}) m->out.phase[i] = NAN;\n", anchor)
 
 
-def nan_targets(tmp: Path, at_s: float = 0.2) -> Path:
-    """The joint targets of limb 2 become NaN from t >= at_s on."""
+def nan_targets(tmp: Path, at_s: float = 0.2, swing_height_at_least: float = 0.0) -> Path:
+    """The joint targets of limb 2 become NaN from t >= at_s on, when swing_height >= the given value."""
     anchor = "        m->out.phase[i] = wrap_2pi(m->st.phi[i]);\n"
-    return _variant(tmp, "NanTargets", f"        if (i == 1 && cpg_elapsed(m) >= {at_s!r}) m->out.theta_ref[i][0] = NAN;\n",
-                    anchor)
+    return _variant(tmp, "NanTargets", f"        if (i == 1 && cpg_elapsed(m) >= {at_s!r} && m->par.swing_height >= "
+                                       f"{swing_height_at_least!r}) m->out.theta_ref[i][0] = NAN;\n", anchor)
 
 
-def hanging(tmp: Path, at_s: float = 0.1) -> Path:
-    """Never returns from fmi2DoStep once t >= at_s (an infinite loop in native code)."""
-    return _variant(tmp, "Hang", f"    if (t_now >= {at_s!r}) {{ volatile int spin = 1; while (spin) {{ }} }}\n")
+def hanging(tmp: Path, at_s: float = 0.1, swing_height_at_least: float = 0.0) -> Path:
+    """Never returns from fmi2DoStep once t >= at_s (an infinite loop in native code), when swing_height
+    >= the given value."""
+    return _variant(tmp, "Hang", f"    if (t_now >= {at_s!r} && m->par.swing_height >= {swing_height_at_least!r}) "
+                                 "{ volatile int spin = 1; while (spin) { } }\n")
