@@ -312,12 +312,12 @@ def build_python_fmu(out_dir: str | os.PathLike = "fmus", name: str | None = "Py
         with zipfile.ZipFile(built) as zin:
             members = {i.filename: zin.read(i.filename) for i in zin.infolist() if not i.is_dir()}
     out = pathlib.Path(out_dir) / f"{name or built.stem}.fmu"
-    members["modelDescription.xml"] = _complete_python_model_description(members["modelDescription.xml"],
+    members["modelDescription.xml"] = complete_python_model_description(members["modelDescription.xml"],
                                                                          _python_units(script))
-    return write_reproducible_zip(_deterministic_guid(members), out)
+    return write_reproducible_zip(deterministic_guid(members), out)
 
 
-def _deterministic_guid(members: dict[str, bytes]) -> dict[str, bytes]:
+def deterministic_guid(members: dict[str, bytes]) -> dict[str, bytes]:
     """pythonfmu stamps a random uuid1 GUID and the build time into modelDescription.xml; drop the time
     and replace the GUID by one derived from the rest of the archive, so that a rebuild of the same
     script gives the same bytes (the pythonfmu binary does not check the GUID)."""
@@ -367,9 +367,12 @@ def _literal_units(node, script) -> dict[str, str]:
     return out
 
 
-def _complete_python_model_description(xml: bytes, units: dict[str, str]) -> bytes:
-    """Add what pythonfmu 0.7 leaves out: Real units (+ UnitDefinitions) and InitialUnknowns
-    (every output is initial="calculated", so FMI 2.0 requires it there)."""
+def complete_python_model_description(xml: bytes, units: dict[str, str],
+                                      base_units: dict[str, dict[str, int]] | None = None) -> bytes:
+    """Add what pythonfmu 0.7 leaves out: Real units (+ UnitDefinitions, from ``base_units``: unit ->
+    SI base-unit exponents, default the controllers' variables.UNITS) and InitialUnknowns (every
+    output and calculated parameter is initial="calculated", so FMI 2.0 requires it there)."""
+    base_units = V.UNITS if base_units is None else base_units
     import xml.etree.ElementTree as ET
     root = ET.fromstring(xml)
     mv = root.find("ModelVariables")
@@ -381,13 +384,13 @@ def _complete_python_model_description(xml: bytes, units: dict[str, str]) -> byt
             real.set("unit", units[sv.get("name")])
             if units[sv.get("name")] not in used:
                 used.append(units[sv.get("name")])
-        if sv.get("causality") == "output":
+        if sv.get("causality") in ("output", "calculatedParameter"):
             outputs.append(k)
     if used:
         ud = ET.Element("UnitDefinitions")
         for u in used:
             unit = ET.SubElement(ud, "Unit", name=u)
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in V.UNITS[u].items()})
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_units[u].items()})
         idx = list(root).index(root.find("CoSimulation")) + 1
         root.insert(idx, ud)
     ms = root.find("ModelStructure")

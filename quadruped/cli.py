@@ -30,6 +30,8 @@ def cmd_run(a) -> int:
     from .runs import prestart, print_warnings, run_study_outcome, validate
     from .study import load_study
     check_options(a.workers, a.scheduler, a.timeout)
+    if a.study.endswith(".ssp"):
+        return _run_ssp(a)
     study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
     print_warnings(study)
     out = _out_dir(Path(a.study), a.out, a.quick)
@@ -43,6 +45,33 @@ def cmd_run(a) -> int:
                             retry_failed=a.retry_failed, dask=a.dask)
     print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed"
           + (f", {res.total - res.ok - res.failed} not complete" if res.ok + res.failed < res.total else ""))
+    for rid, why in list(res.reasons.items())[:5]:
+        print(f"  failed {rid}: {why[:160]}")
+    if a.report:
+        from .report import write_report
+        print(f"report: {write_report(out)}")
+    return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
+
+
+def _run_ssp(a) -> int:
+    """An SSP file as a single study: its one run, into --out (default results/<file stem>)."""
+    from .ssp import SspError, ssp_batch
+    if a.quick:
+        raise CliError(f"run {a.study}: an SSP file has no quick variant")
+    out = Path(a.out) if a.out else Path("results") / Path(a.study).stem
+    try:
+        batch = ssp_batch(Path(a.study))
+    except SspError as e:
+        raise CliError(str(e)) from None
+    from cosim.batch import run_batch
+    from cosim.system import ValidationError
+    from .runs import check_setups_isolated
+    problems = check_setups_isolated([r.config for r in batch.runs], a.study)
+    if problems:
+        raise ValidationError(problems, a.study)
+    res = run_batch(batch, out, progress=not a.no_progress, serial=True, scheduler=a.scheduler,
+                    timeout_s=a.timeout, force=a.force, retry_failed=a.retry_failed, dask=a.dask)
+    print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed")
     for rid, why in list(res.reasons.items())[:5]:
         print(f"  failed {rid}: {why[:160]}")
     if a.report:
@@ -102,7 +131,8 @@ def cmd_inspect(a) -> int:
 
 
 def cmd_fmu_build(a) -> int:
-    from controllers.build import BUILTINS, build_builtin, build_python_fmu
+    from controllers.build import build_python_fmu
+    from .builtins import NAMES, build
     from .paths import fmus_dir
     out = Path(a.out) if a.out else fmus_dir()
     if a.pythonfmu:
@@ -113,13 +143,29 @@ def cmd_fmu_build(a) -> int:
         except (ValueError, SyntaxError) as e:
             raise CliError(f"fmu build --pythonfmu {a.pythonfmu}: {e}") from None
         return EXIT_OK
-    names = list(BUILTINS) if a.all else [a.name or "PhaseResetCPG"]
+    names = list(NAMES) if a.all else [a.name or "PhaseResetCPG"]
     for name in names:
-        if name not in BUILTINS:
-            raise CliError(f"fmu build --name: unknown built-in controller {name!r}; built-ins: "
-                           f"{', '.join(BUILTINS)}")
+        if name not in NAMES:
+            raise CliError(f"fmu build --name: unknown built-in {name!r}; built-ins: {', '.join(NAMES)}")
     for name in names:
-        print(build_builtin(name, out))
+        print(build(name, out))
+    return EXIT_OK
+
+
+def cmd_export_ssp(a) -> int:
+    from .ssp import SspError, export_ssp
+    from .study import load_study
+    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    runs = study.runs()
+    if not 0 <= a.run < len(runs):
+        raise CliError(f"export-ssp --run {a.run}: {a.study} has runs 0..{len(runs) - 1}")
+    from cosim.batch import plan_runs
+    (planned,) = plan_runs([runs[a.run]])
+    try:
+        path = export_ssp(planned.config, Path(a.output), study.data["study"].get("description", ""))
+    except SspError as e:
+        raise CliError(f"export-ssp: {e}") from None
+    print(path)
     return EXIT_OK
 
 
@@ -230,7 +276,7 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
                        "folder are kept and not recomputed.")
-    r.add_argument("study", help="study TOML file")
+    r.add_argument("study", help="study TOML file, or an SSP file (cosim export-ssp) run as a single study")
     r.add_argument("--out", help="output folder (default results/<study>)")
     r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
     r.add_argument("--report", action="store_true", help="write report.html when done")
@@ -272,18 +318,32 @@ def parser() -> argparse.ArgumentParser:
     i.set_defaults(fn=cmd_inspect)
     f = sub.add_parser("fmu", help="FMU tools", description="Build the built-in controller FMUs.")
     fs = f.add_subparsers(dest="fmu_cmd", required=True)
-    b = fs.add_parser("build", help="build a built-in controller FMU (PhaseResetCPG, KuramotoCPG, PyOpenLoopGait)",
+    b = fs.add_parser("build", help="build a built-in FMU (PhaseResetCPG, KuramotoCPG, PyOpenLoopGait, "
+                                    "QuadrupedBody) or your own pythonfmu script",
                       description="C controllers: generate modelDescription.xml and the value-reference table, "
                                   "compile with strict warnings and write fmus/<name>.fmu (sources included). "
-                                  "PyOpenLoopGait: package controllers/py_open_loop_gait.py with pythonfmu.")
+                                  "PyOpenLoopGait: package controllers/py_open_loop_gait.py with pythonfmu. "
+                                  "QuadrupedBody: the Exudyn body as an FMU (pythonfmu; fixed step 0.1 ms; needs "
+                                  "Python with exudyn and numba where it runs).")
     b.add_argument("--name", default=None,
-                   help="built-in to build: PhaseResetCPG (default), KuramotoCPG or PyOpenLoopGait; with "
-                        "--pythonfmu, the FMU's file name (default: the script's Fmi2Slave class)")
+                   help="built-in to build: PhaseResetCPG (default), KuramotoCPG, PyOpenLoopGait or QuadrupedBody; "
+                        "with --pythonfmu, the FMU's file name (default: the script's Fmi2Slave class)")
     b.add_argument("--pythonfmu", metavar="SCRIPT", help="build your own pythonfmu script: pythonfmu, then the "
                    "model description completed from the script's UNITS table (units, InitialUnknowns)")
     b.add_argument("--all", action="store_true", help="build every built-in controller")
     b.add_argument("--out", help="output folder (default fmus/)")
     b.set_defaults(fn=cmd_fmu_build)
+    x = sub.add_parser("export-ssp", help="write one run of a study as an SSP 1.0 file (FMUs, connections, "
+                       "parameters)", description="Write SystemStructure.ssd (every unit as an FMU component, its "
+                       "connectors, the connections, a DefaultExperiment), the FMUs and the run's parameter values "
+                       "(SSV) into one .ssp archive; the body is exported as QuadrupedBody.fmu. `cosim run FILE.ssp` "
+                       "runs it back.")
+    x.add_argument("study")
+    x.add_argument("-o", "--output", required=True, help="the .ssp file to write")
+    x.add_argument("--run", type=int, default=0, help="which run of the study (default 0, the first)")
+    x.add_argument("--quick", action="store_true", help="the study's [quick] variant")
+    x.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
+    x.set_defaults(fn=cmd_export_ssp)
     rp = sub.add_parser("report", help="write the report of an output folder (or an index of many)",
                         description="Write a self-contained HTML report of a study folder: a headline, the "
                                     "scorecard against the paper, the paper's figures, the tables; figures also "

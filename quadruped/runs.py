@@ -61,6 +61,9 @@ def replan(manifest: dict):
     path = Path(manifest.get("study_file", ""))
     if not path.is_file():
         raise StudyError(path, "", "the study file is gone: cannot compare with the current model")
+    if manifest.get("ssp"):
+        from .ssp import ssp_batch
+        return ssp_batch(path).runs
     return batch(load_study(path, quick=bool(manifest.get("quick")))).runs
 
 
