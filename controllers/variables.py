@@ -222,12 +222,21 @@ def instantiation_token() -> str:
 
 @dataclass(frozen=True)
 class ModelDef:
-    """One C controller FMU built from the shared sources: its variables and structural flags."""
+    """One C FMU on the framework (src/fmi2_framework.c, src/fw_model.h): its variables, and the
+    structural flags of the built-in CPGs. A controller of your own defines one in its variables
+    file (docs/writing-a-controller.md) with ``units`` for the units its Real variables use."""
     model_identifier: str
     description: str
     variables: tuple
-    reset_enabled: bool   # Eq. 7 phase resetting at landing
-    all_pairs: bool       # K_ij = K_all for every pair i != j, Delta* from a gait preset
+    reset_enabled: bool = False   # built-in CPGs: Eq. 7 phase resetting at landing
+    all_pairs: bool = False       # built-in CPGs: K_ij = K_all for every pair i != j, Delta* from a gait preset
+    #: C statements on ``m`` (the model struct) that fix this FMU's structure after the defaults
+    structure: tuple[str, ...] = ()
+    #: unit -> SI base-unit exponents of the units used (default: UNITS above)
+    units: tuple = ()
+
+    def unit_table(self) -> dict[str, dict[str, int]]:
+        return dict(self.units) if self.units else UNITS
 
     @property
     def value_reference(self) -> dict[str, int]:
@@ -245,10 +254,12 @@ MODELS: dict[str, ModelDef] = {
     "PhaseResetCPG": ModelDef(
         "PhaseResetCPG",
         "Phase-resetting CPG of Aoi, Yamashita and Tsuchiya, PRE 83, 061909 (2011), Sec. II B",
-        tuple(VARIABLES), reset_enabled=True, all_pairs=False),
+        tuple(VARIABLES), reset_enabled=True, all_pairs=False,
+        structure=("m->par.reset_enabled = 1", "m->par.all_pairs = 0")),
     "KuramotoCPG": ModelDef(
         "KuramotoCPG",
         "CPG of Aoi et al. (2011) without phase resetting: all-pairs coupling (Eq. 6) to a prescribed gait; "
         "touchdown switches swing to stance but leaves the phase alone (Sec. II D)",
-        tuple(_build("KuramotoCPG")), reset_enabled=False, all_pairs=True),
+        tuple(_build("KuramotoCPG")), reset_enabled=False, all_pairs=True,
+        structure=("m->par.reset_enabled = 0", "m->par.all_pairs = 1")),
 }

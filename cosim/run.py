@@ -74,10 +74,26 @@ def with_fmu_hashes(cfg: RunConfig) -> RunConfig:
                                 for u in cfg.units))
 
 
+@lru_cache(maxsize=256)
+def observer_identity(type_path: str) -> str:
+    """The source of an observer's module: observers write results (an application's landing events),
+    so their code is part of what determines a run's tables."""
+    import importlib.util
+    module = type_path.split(":", 1)[0]
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or not spec.origin or not Path(spec.origin).is_file():
+        return f"unresolved:{module}"  # the run fails at set-up, naming the observer
+    return ident.source_hash((spec.origin,))
+
+
 def run_identity(cfg: RunConfig) -> dict:
     """Everything that determines a run's result: its configuration (without file paths), every unit's
-    identity and the orchestrator's code."""
+    identity, the observers' code and the orchestrator's code."""
     return {**ident.run_identity(cfg.identity_dict(), {u.name: unit_identity(u) for u in cfg.units}),
+            "observers": {o.type: observer_identity(o.type) for o in cfg.observers},
             "orchestrator": orchestrator_identity()}
 
 
@@ -94,6 +110,9 @@ def identity_mismatch(cfg: RunConfig, identity: dict) -> str:
         return ""
     if identity.get("orchestrator") != orchestrator_identity():
         return "the orchestrator's code"
+    for o in cfg.observers:
+        if identity.get("observers", {}).get(o.type) != observer_identity(o.type):
+            return f"observer {o.type}: its code"
     for spec in cfg.units:
         if spec.fmu:
             continue

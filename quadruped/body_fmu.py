@@ -39,10 +39,23 @@ def body_units() -> dict[str, str]:
     return {v.name: v.unit for v in BodyUnit("body").variables.values() if v.unit}
 
 
+def body_real_starts() -> dict[str, float]:
+    from body_exudyn.unit import BodyUnit
+    from cosim.unit import VarType
+    return {v.name: float(v.start) for v in BodyUnit("body").variables.values()
+            if v.type is VarType.REAL and v.start is not None}
+
+
 def _fix_description(xml: bytes) -> bytes:
     from controllers.build import complete_python_model_description
     xml = complete_python_model_description(xml, body_units(), BASE_UNITS)
     text = xml.decode("utf-8")
+    starts = body_real_starts()
+
+    def exact(m: re.Match) -> str:  # pythonfmu prints 16 digits; repr round-trips the unit's double
+        v = starts.get(m.group(2))
+        return m.group(0) if v is None else f"{m.group(1)}{'NaN' if v != v else repr(v)}{m.group(3)}"
+    text = re.sub(r'(<ScalarVariable name="([^"]+)"[^>]*>\s*<Real[^>]*?start=")[^"]*(")', exact, text)
     text = re.sub(r'start="nan"', 'start="NaN"', text)  # xs:double spells it NaN
     return text.encode("utf-8")
 

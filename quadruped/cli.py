@@ -135,6 +135,15 @@ def cmd_fmu_build(a) -> int:
     from .builtins import NAMES, build
     from .paths import fmus_dir
     out = Path(a.out) if a.out else fmus_dir()
+    if a.c:
+        if a.all or a.pythonfmu:
+            raise CliError("fmu build: give --c FOLDER alone (not with --all or --pythonfmu)")
+        from controllers.build import build_c_fmu
+        try:
+            print(build_c_fmu(a.c, out, a.name))
+        except (FileNotFoundError, ValueError, SyntaxError, RuntimeError) as e:
+            raise CliError(f"fmu build --c {a.c}: {e}") from None
+        return EXIT_OK
     if a.pythonfmu:
         if a.all:
             raise CliError("fmu build: give --pythonfmu SCRIPT or --all, not both")
@@ -330,7 +339,10 @@ def parser() -> argparse.ArgumentParser:
                         "with --pythonfmu, the FMU's file name (default: the script's Fmi2Slave class)")
     b.add_argument("--pythonfmu", metavar="SCRIPT", help="build your own pythonfmu script: pythonfmu, then the "
                    "model description completed from the script's UNITS table (units, InitialUnknowns)")
-    b.add_argument("--all", action="store_true", help="build every built-in controller")
+    b.add_argument("--c", metavar="FOLDER", help="build your own C controller on the framework: FOLDER holds "
+                   "model.h (defining FW_MODEL), its .c files (implementing controllers/src/fw_model.h) and "
+                   "variables.py (MODEL = ModelDef(...)); docs/writing-a-controller.md")
+    b.add_argument("--all", action="store_true", help="build every built-in FMU")
     b.add_argument("--out", help="output folder (default fmus/)")
     b.set_defaults(fn=cmd_fmu_build)
     x = sub.add_parser("export-ssp", help="write one run of a study as an SSP 1.0 file (FMUs, connections, "

@@ -93,6 +93,18 @@ def _morris_figures(table: pd.DataFrame) -> list[figures.Figure]:
     return out
 
 
+def overall_ranking(table: pd.DataFrame, key: str) -> pd.DataFrame | None:
+    """One ranking across targets: each parameter's summed effect on the distances |e| (each in
+    units of its tolerance, so the targets weigh alike). None without target distances."""
+    e = table[table["metric"].str.endswith(" |e|")]
+    if e.empty:
+        return None
+    total = e.groupby("parameter", sort=False)[key].sum(min_count=1).sort_values(ascending=False)
+    out = total.rename(f"sum of {key}").reset_index()
+    out.insert(0, "rank", range(1, len(out) + 1))
+    return out
+
+
 def sensitivity_html(out_dir: Path, folder: Path) -> str:
     t = sensitivity_tables(out_dir)
     table, samples = t["sensitivity"], t["samples"]
@@ -103,7 +115,7 @@ def sensitivity_html(out_dir: Path, folder: Path) -> str:
     tdir.mkdir(parents=True, exist_ok=True)
     table.to_csv(tdir / "sensitivity.csv", index=False)
     samples.to_csv(tdir / "samples.csv", index=False)
-    failed = {m: int(samples[m].isna().sum()) for m in metrics}
+    failed = {m: int(samples[m].isna().sum()) for m in metrics if m in samples}
     meta = [("study file", man.get("study_file", "")), ("method", info.get("method", "")),
             ("parameters", ", ".join(info.get("parameters", []))), ("metrics", ", ".join(metrics)),
             ("evaluations", f"{len(samples)} parameter sets, {info.get('runs', '?')} distinct runs"),
@@ -114,14 +126,24 @@ def sensitivity_html(out_dir: Path, folder: Path) -> str:
     find = []
     for m in metrics:
         tm = table[table["metric"] == m].sort_values(key, ascending=False)
-        if tm[key].notna().any():
+        if tm[key].notna().any() and (tm[key] > 0).any():
             top = ", ".join(f"{r['parameter']} ({r[key]:.3g})" for _, r in tm.head(3).iterrows())
             find.append(f"{m}: {top}")
+        elif tm[key].notna().any():
+            same = samples[m].dropna().unique() if m in samples else []
+            find.append(f"{m}: no parameter moved it" + (f" (it is {same[0]:g} in every sample)" if len(same) == 1
+                                                         else ""))
         else:
             find.append(f"{m}: not measurable in enough trajectories")
+    overall = overall_ranking(table, key)
+    head = ""
+    if overall is not None:
+        overall.to_csv(tdir / "overall.csv", index=False)
+        head = ("<h2>Overall ranking: the sum of " + key + " over the targets' distances |e|</h2>"
+                + _html_table(overall.head(10)))
     parts = [f"<section class='card' id='headline'><h1>{html.escape(man.get('study', ''))}: sensitivity</h1>"
-             f"<dl class='meta'>{dl}</dl><h2>The strongest parameters per metric ({key})</h2><ul class='findings'>"
-             + "".join(f"<li>{html.escape(s)}</li>" for s in find) + "</ul></section>"]
+             f"<dl class='meta'>{dl}</dl>{head}<h2>The strongest parameters per metric ({key})</h2>"
+             "<ul class='findings'>" + "".join(f"<li>{html.escape(s)}</li>" for s in find) + "</ul></section>"]
     figs = _morris_figures(table)
     parts.append("<section id='figures'><h2>Figures</h2>")
     for k, f in enumerate(figs, 1):
@@ -265,6 +287,12 @@ def markdown_report(out_dir: Path, folder: Path) -> str:
     table = pd.read_parquet(out_dir / "sensitivity.parquet")
     key = "mu_star" if "mu_star" in table else "ST"
     lines = [f"# Sensitivity ({key})", ""]
+    overall = overall_ranking(table, key)
+    if overall is not None:
+        lines += [f"## Overall: the sum of {key} over the targets' distances |e|", "",
+                  f"| rank | parameter | sum of {key} |", "|---|---|---|"]
+        lines += [f"| {int(r['rank'])} | {r['parameter']} | {r.iloc[2]:.4g} |" for _, r in overall.iterrows()]
+        lines.append("")
     for m in dict.fromkeys(table["metric"]):
         lines += [f"## {m}", "", f"| rank | parameter | {key} |", "|---|---|---|"]
         for _, r in table[table["metric"] == m].sort_values("rank").iterrows():

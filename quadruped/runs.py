@@ -72,29 +72,42 @@ def status(out_dir: Path) -> dict:
 
 
 def validate(study: Study) -> list[int]:
-    """Everything short of running: the contract of each unit that declares one, then every distinct
-    run set-up built, connected and initialised in a child process. Raises ValidationError."""
+    """Everything short of running: the contract of each unit that declares one (its interface),
+    then every distinct run set-up built, connected and initialised in a child process, then the
+    contract's behaviour (the controller driven alone against the study's body, with the parameters
+    every run shares: values a study varies on purpose, such as a swept stance-line offset, are the
+    study's choice, not the controller's conformance). Raises ValidationError with every problem of
+    the stage that failed."""
     from .behaviour import Posture
-    from .contract import check_fmu, non_contract_parameters, requirements
-    problems = []
+    from .contract import FAIL, behaviour_rows, check_fmu, non_contract_parameters, requirements
     runs = study.runs()
     h = runs[0].step_size_s
     first = {u.name: dict(u.parameters) for u in runs[0].units}
-    for name, u in study.system.units.items():
-        if u.contract and u.fmu_path is not None:
-            # the interface, then the behaviour against this study's body (its first run's set-up)
-            posture = Posture.of_body(first.get("body")) if "body" in first else None
-            rep = check_fmu(u.fmu_path, u.contract, step_size_s=h, features=requirements(study), behaviour=True,
-                            parameters=first.get(name, {}), posture=posture)
-            problems += [f"{name} FMU {u.fmu_path} ({name}.fmu): {r.item}: expected {r.expected}, found {r.found}"
-                         for r in rep.problems]
-            for pname, where in non_contract_parameters(study).items():
-                print(f"cosim: warning: {study.path}: {name} parameter '{pname}' ({', '.join(where)}) is not in "
-                      f"the {u.contract} contract: a controller swapped in may not have it "
-                      f"(docs/controller-contract.md)", file=sys.stderr)
+    shared = {name: {k: v for k, v in pars.items()
+                     if all(dict(u.parameters).get(k, object()) == v for r in runs for u in r.units if u.name == name)}
+              for name, pars in first.items()}
+    contracted = [(name, u) for name, u in study.system.units.items() if u.contract and u.fmu_path is not None]
+
+    def rows_text(name, u, rows):
+        return [f"{name} FMU {u.fmu_path} ({name}.fmu): {r.item}: expected {r.expected}, found {r.found}"
+                for r in rows]
+    problems = []
+    for name, u in contracted:
+        rep = check_fmu(u.fmu_path, u.contract, step_size_s=h, features=requirements(study))
+        problems += rows_text(name, u, rep.problems)
+        for pname, where in non_contract_parameters(study).items():
+            print(f"cosim: warning: {study.path}: {name} parameter '{pname}' ({', '.join(where)}) is not in "
+                  f"the {u.contract} contract: a controller swapped in may not have it "
+                  f"(docs/controller-contract.md)", file=sys.stderr)
     if problems:
         raise ValidationError(problems, str(study.path))
     problems = check_setups_isolated(runs, str(study.path))
+    if problems:
+        raise ValidationError(problems, str(study.path))
+    posture = Posture.of_body(shared.get("body")) if "body" in first else None
+    for name, u in contracted:
+        problems += rows_text(name, u, [r for r in behaviour_rows(u.fmu_path, shared.get(name, {}), posture, h)
+                                        if r.status == FAIL])
     if problems:
         raise ValidationError(problems, str(study.path))
     return [r.index for r in runs]

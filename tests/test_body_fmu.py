@@ -89,7 +89,8 @@ def test_fmpy_simulate_open_loop_from_an_input_file_matches_the_unit(body_fmu, t
     want = np.array(want)
     got = np.c_[r["theta_1_1"], r["tip_1_z"], r["x_1"]][1:]
     assert np.array_equal(got, want)  # bit for bit: the same BodyUnit inside
-    assert r["theta_1_1"].max() > 0.1 and not r["contact_1"].all()  # it did swing and lift the foot
+    swing = r["theta_1_1"] - base[0]
+    assert swing.max() > 0.2 and not r["contact_1"].all()  # the hip swung forward (0.15 s of 2 Hz), the foot lifted
 
 
 def test_another_step_size_is_refused_with_a_message(body_fmu):

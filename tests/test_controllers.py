@@ -149,9 +149,10 @@ def test_cli_fmu_build_names_and_all(tmp_path, capsys):
     assert cosim_main(["fmu", "build", "--name", "KuramotoCPG", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "KuramotoCPG.fmu").is_file()
     assert cosim_main(["fmu", "build", "--name", "NoSuchCPG", "--out", str(tmp_path)]) == 2
-    assert "built-ins: PhaseResetCPG, KuramotoCPG, PyOpenLoopGait" in capsys.readouterr().err
+    assert "built-ins: PhaseResetCPG, KuramotoCPG, PyOpenLoopGait, QuadrupedBody" in capsys.readouterr().err
     assert cosim_main(["fmu", "build", "--all", "--out", str(tmp_path / "all")]) == 0
-    assert sorted(p.name for p in (tmp_path / "all").glob("*.fmu")) == sorted(f"{n}.fmu" for n in BUILTINS)
+    assert sorted(p.name for p in (tmp_path / "all").glob("*.fmu")) == sorted(f"{n}.fmu" for n in
+                                                                             list(BUILTINS) + ["QuadrupedBody"])
     assert not any(is_stale(n, tmp_path / "all" / f"{n}.fmu") for n in BUILTINS)
     assert is_stale("PyOpenLoopGait", tmp_path / "nothing.fmu")
 
@@ -289,7 +290,7 @@ def test_kuramoto_source_fmu_rebuilds_with_strict_flags_and_no_reset(fmus, tmp_p
         names = zf.namelist()
     assert not any(n.startswith("binaries/") and "PhaseResetCPG" in n for n in names)
     cfg = (tmp_path / "sources" / "config.h").read_text()
-    assert "#define CPG_RESET_ENABLED 0" in cfg and "#define CPG_ALL_PAIRS 1" in cfg
+    assert "m->par.reset_enabled = 0; m->par.all_pairs = 1;" in cfg  # FW_STRUCTURE: no reset, all pairs
     src = tmp_path / "sources"
     out = tmp_path / "rebuilt.so"
     subprocess.run(["gcc", "-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden",

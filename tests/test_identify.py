@@ -238,3 +238,23 @@ def test_the_screening_sets_every_sampled_parameter_in_every_run():
                 if "body.f" in spec.parameters and spec.kind != "transition":
                     assert body["f"] == spec.parameters["body.f"]
     assert len(seen_knees) >= 2
+
+
+def test_sensitivity_with_targets_ranks_their_distances_and_reports(tmp_path):
+    """A metric with a target also gets its distance |e| = |y - value| / tol ranked; the report
+    (HTML and Markdown) renders it and ranks the parameters overall by their summed μ* over |e|."""
+    text = SENS.replace('duration_s = 0.01}}', 'duration_s = 0.01, value = 2.0, tol = 0.5}}')
+    study_file = _write(tmp_path, "sens.toml", text)
+    out = tmp_path / "out"
+    assert cosim_main(["run", str(study_file), "--out", str(out), "--no-progress"]) == 0
+    table = pd.read_parquet(out / "sensitivity.parquet")
+    assert set(table["metric"]) == {"y", "y |e|"}
+    samples = pd.read_parquet(out / "samples.parquet")
+    assert "y |e|" not in samples  # the distance is derived, the sample keeps the measured value
+    assert cosim_main(["report", str(out)]) == 0 and cosim_main(["report", str(out), "--format", "md"]) == 0
+    overall = pd.read_csv(out / "tables" / "overall.csv")
+    e = table[table["metric"] == "y |e|"].set_index("parameter")["mu_star"]
+    assert list(overall["parameter"]) == list(e.sort_values(ascending=False).index)
+    assert np.allclose(overall["sum of mu_star"], e.sort_values(ascending=False).values)
+    md = (out / "report.md").read_text()
+    assert "Overall" in md and md.index(overall["parameter"][0]) < md.index(overall["parameter"][2])

@@ -46,7 +46,9 @@ def test_fmpy_reads_it_and_the_ssp_schemas_accept_it(exported):
         assert ssv_xsd.validate(etree.fromstring(z.read(name))), (name, ssv_xsd.error_log)
     params = {p.name: p.value for b in comps["controller"].parameterBindings for s in b.parameterValues
               for p in s.parameters}
-    assert float(params["T_st"]) == 0.3 and float(params["ramp_time"]) == 1.5  # the quick variant's values
+    assert float(params["T_st"]) == 0.3 and float(params["D"]) == 0.056  # the study's values
+    body = {p.name: p.value for b in comps["body"].parameterBindings for s in b.parameterValues for p in s.parameters}
+    assert float(body["f"]) == 2.6
 
 
 def test_cosim_runs_the_ssp_file_to_the_studys_events(exported):

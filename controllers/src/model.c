@@ -13,6 +13,7 @@
  * pairs i != j and Delta*_ij = psi_i - psi_j from a gait preset (or Delta as set, gait = 0).
  */
 #include "model.h"
+#include "fw_model.h"
 #include "gaits.h" /* generated from controllers/variables.py by build.py */
 
 #include <math.h>
@@ -322,4 +323,30 @@ void cpg_do_step(CPGModel *m, double h) {
     }
     /* (4) joint targets from the new phases */
     cpg_update_outputs(m);
+}
+
+/* ---------- the framework's model API (fw_model.h) ---------- */
+
+int fw_check_parameters(const CPGModel *m, char *msg, size_t msg_len) {
+    return cpg_check_parameters(&m->par, msg, msg_len);
+}
+
+void fw_initialize(CPGModel *m) { cpg_initialize(m); }
+
+void fw_update_outputs(CPGModel *m) { cpg_update_outputs(m); }
+
+double fw_elapsed(const CPGModel *m) { return cpg_elapsed(m); }
+
+void fw_do_step(CPGModel *m, double h, fw_event_fn event, void *ctx) {
+    int before[CPG_N_LIMBS], i;
+    if (!event) {
+        cpg_do_step(m, h);
+        return;
+    }
+    for (i = 0; i < CPG_N_LIMBS; i++) before[i] = m->out.landings[i];
+    cpg_do_step(m, h);
+    for (i = 0; i < CPG_N_LIMBS; i++)
+        if (m->out.landings[i] != before[i])
+            event(ctx, "limb %d landed at phase %.6f rad%s", i + 1, m->out.phi_land[i],
+                  m->par.reset_enabled ? ", reset to phi_AEP" : " (no reset)");
 }

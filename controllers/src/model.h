@@ -97,6 +97,9 @@ void cpg_update_outputs(CPGModel *m);
 double cpg_elapsed(const CPGModel *m);
 
 double cpg_omega(const CPGParameters *p);   /* Eq. 3 */
+
+/* the framework's model API (fw_model.h) is implemented for this type */
+#define FW_MODEL CPGModel
 double cpg_phi_aep(const CPGParameters *p); /* 2pi(1 - beta), Eq. 3 */
 
 #endif

@@ -200,3 +200,22 @@ def test_progress_is_one_line_per_decile_off_a_terminal_and_a_bar_on_one(tmp_pat
 def replace_index(cfg: RunConfig, index: int) -> RunConfig:
     from dataclasses import replace
     return replace(cfg, index=index)
+
+
+def test_an_observers_code_is_part_of_the_run_identity(tmp_path, monkeypatch):
+    """Observers write results (e.g. landing events): editing one's module changes every run id that
+    uses it, so a cached result of the old code is never reused."""
+    from cosim.identity import source_hash
+    from cosim.run import identify, observer_identity
+    mod = tmp_path / "my_observer.py"
+    mod.write_text("from cosim.master import Observer\nclass Count(Observer):\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    cfg = chain(observers=[ObserverSpec("my_observer:Count", {})])
+    _, idn1, rid1 = identify(cfg)
+    mod.write_text("from cosim.master import Observer\nclass Count(Observer):\n    pass  # changed\n")
+    observer_identity.cache_clear()
+    source_hash.cache_clear()  # a process hashes a source once (the code it runs does not change under it)
+    _, idn2, rid2 = identify(cfg)
+    assert rid1 != rid2 and idn1["observers"] != idn2["observers"]
+    _, _, rid3 = identify(chain())
+    assert rid3 not in (rid1, rid2)
