@@ -71,15 +71,21 @@ def status(out_dir: Path) -> dict:
     return folder_status(Path(out_dir), replan)
 
 
+#: controller parameters that must agree with the body's posture (set on both by system.knees and
+#: system.hip_height), passed to the behaviour stage although the contract does not list them
+POSTURE_COUPLED = frozenset({"knee_dir_fore", "knee_dir_hind", "hip_height"})
+
+
 def validate(study: Study) -> list[int]:
     """Everything short of running: the contract of each unit that declares one (its interface),
     then every distinct run set-up built, connected and initialised in a child process, then the
-    contract's behaviour (the controller driven alone against the study's body, with the parameters
-    every run shares: values a study varies on purpose, such as a swept stance-line offset, are the
-    study's choice, not the controller's conformance). Raises ValidationError with every problem of
+    contract's behaviour (the controller driven alone against the study's body, with the contract's
+    and the posture's parameters that every run shares: values a study varies on purpose, and
+    non-contract tuning such as a stance-line offset, are the study's choice, not the controller's
+    conformance). Raises ValidationError with every problem of
     the stage that failed."""
     from .behaviour import Posture
-    from .contract import FAIL, behaviour_rows, check_fmu, non_contract_parameters, requirements
+    from .contract import CONTRACTS, FAIL, behaviour_rows, check_fmu, non_contract_parameters, requirements
     runs = study.runs()
     h = runs[0].step_size_s
     first = {u.name: dict(u.parameters) for u in runs[0].units}
@@ -106,7 +112,13 @@ def validate(study: Study) -> list[int]:
         raise ValidationError(problems, str(study.path))
     posture = Posture.of_body(shared.get("body")) if "body" in first else None
     for name, u in contracted:
-        problems += rows_text(name, u, [r for r in behaviour_rows(u.fmu_path, shared.get(name, {}), posture, h)
+        # the controller as its contract sees it: contract parameters, and the posture it shares with
+        # the body (knees and stance depth, which system.knees / system.hip_height set on both). The
+        # study's other non-contract tuning (stance-line offsets, coupling gains, landing constants)
+        # is its own choice; it was warned about above.
+        known = {v.name for v in CONTRACTS[u.contract].variables if v.causality == "parameter"} | POSTURE_COUPLED
+        pars = {k: v for k, v in shared.get(name, {}).items() if k in known}
+        problems += rows_text(name, u, [r for r in behaviour_rows(u.fmu_path, pars, posture, h)
                                         if r.status == FAIL])
     if problems:
         raise ValidationError(problems, str(study.path))

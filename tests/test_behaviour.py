@@ -132,3 +132,23 @@ def test_validate_runs_the_behaviour_and_flags_non_contract_parameters(tmp_path,
     mism.write_text(trot.replace("[body.parameters]\n", "[body.parameters]\nknee_dir_fore = -1.0\n"))
     assert cosim_main(["validate", str(mism)]) == 2
     assert "t=0: knee directions" in capsys.readouterr().err
+
+
+def test_validate_judges_the_controller_by_its_contract_not_the_studys_tuning(tmp_path, capsys):
+    """A study's non-contract tuning (a 7.5 mm forward stance line, as a calibration may choose)
+    is warned about, not refused; the posture the controller shares with the body still is checked:
+    knees set on the body and the controller together pass, on the body alone they fail."""
+    trot = (ROOT / "studies" / "trot.toml").read_text()
+    shifted = tmp_path / "trot_shifted.toml"
+    shifted.write_text(trot.replace("D = 0.056\n", "D = 0.056\nx_offset_fore = 0.0075\n"))
+    assert cosim_main(["validate", str(shifted)]) == 0
+    assert "controller parameter 'x_offset_fore'" in capsys.readouterr().err
+    both = tmp_path / "trot_knees.toml"
+    both.write_text(trot.replace("D = 0.056\n", "D = 0.056\nknee_dir_fore = -1\n").replace(
+        "[body.parameters]\n", "[body.parameters]\nknee_dir_fore = -1.0\n"))
+    assert cosim_main(["validate", str(both)]) == 0
+    capsys.readouterr()
+    body_only = tmp_path / "trot_body_only.toml"
+    body_only.write_text(trot.replace("[body.parameters]\n", "[body.parameters]\nknee_dir_fore = -1.0\n"))
+    assert cosim_main(["validate", str(body_only)]) == 2
+    assert "t=0: knee directions" in capsys.readouterr().err
