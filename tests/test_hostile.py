@@ -83,9 +83,9 @@ def parts_snapshot(out: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def faulty(tmp_path_factory):
     d = tmp_path_factory.mktemp("faulty")
-    # every fault only with swing_height >= 0.018: a study's first run (0.015) is healthy, so validation
-    # (which drives the controller alone with the first run's parameters) passes and the fault happens
-    # inside a run
+    # every fault only with swing_height >= 0.018: at its default (0.015) the controller is healthy, so
+    # validation (which drives the controller alone with its contract's parameters; swing_height is not
+    # one of them) passes and the fault happens inside a run
     return {"segfault": faulty_fmus.segfaulting(d, 0.1, swing_height_at_least=0.018),
             "nan_phases": faulty_fmus.nan_phases(d, swing_height_at_least=0.018),
             "nan_targets": faulty_fmus.nan_targets(d, 0.05, swing_height_at_least=0.018),
@@ -247,10 +247,12 @@ def test_permanent_failures_are_kept_unless_retry_failed(tmp_path, capsys, cpg_f
 
 # ------------------------------------------------------------------ 2. faults stay inside their run
 
-def test_a_controller_that_crashes_alone_is_refused_at_validation(tmp_path, capsys, faulty):
+def test_a_controller_that_crashes_alone_is_refused_at_validation(tmp_path, capsys):
     """Validation drives the controller alone (the contract's behavioural stage) in a child process:
     a crash there is a clear refusal, not a dead orchestrator."""
-    p = study(tmp_path, faulty["segfault"], ctrl="swing_height = 0.02")
+    (tmp_path / "fmu").mkdir()
+    crashing = faulty_fmus.segfaulting(tmp_path / "fmu", 0.1)  # whatever its parameters
+    p = study(tmp_path, crashing)
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")
     assert code == 2 and "behaviour" in err and "crash: signal 11 (SIGSEGV)" in err, (stdout, err)
     assert str(p) in err
@@ -315,7 +317,8 @@ def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):
     code, stdout, err = cli(capsys, "run", tmp_path / "p.toml", "--out", tmp_path / "o", "--no-progress")
     assert code == 2 and "T_st = -0.3 must be > 0" in err, err
     no_traceback(err)
-    # a later run of a grid (validation drives the first run's set-up): the run fails with that message
+    # a later run of a grid: the behaviour stage drives only the values every run shares, and this FMU
+    # rejects T_st at its first step, not at set-up; the run fails with the FMU's message
     g = study(tmp_path, fmu, kind="grid", tail='[grid]\nparameters = { "controller.T_st" = [0.3, -0.3] }\n',
               file="g.toml").read_text().replace("ramp_time = 0.1", "")
     (tmp_path / "g.toml").write_text(g)
