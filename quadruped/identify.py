@@ -544,6 +544,7 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                                     "angles": [t.spec.name for t in plan.targets if t.spec.kind in ANGLE_KINDS],
                                     "targets": {t.spec.name: {"value": t.value, "tol": t.tol, "weight": t.weight}
                                                 for t in plan.targets},
+                                    "target_order": [t.spec.name for t in plan.targets],
                                     "simulated_s_per_evaluation": evaluation_cost_s([t.spec for t in
                                                                                      plan.targets])}},
                    out_dir / "calibration.json")

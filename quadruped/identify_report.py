@@ -167,7 +167,9 @@ def calibration_tables(out_dir: Path) -> dict[str, pd.DataFrame]:
 
 def target_rows(info: dict, best: pd.Series) -> pd.DataFrame:
     rows = []
-    for name, t in info["calibration"]["targets"].items():
+    targets = info["calibration"]["targets"]
+    order = [n for n in info["calibration"].get("target_order", []) if n in targets] or list(targets)
+    for name, t in ((n, targets[n]) for n in order):  # the study's order (the JSON file sorts its keys)
         m = best.get(f"metric.{name}", math.nan)
         m = float(m) if m is not None else math.nan
         if not math.isfinite(m):
