@@ -49,10 +49,9 @@ import numba
 import numpy as np
 from pathlib import Path
 
-from numba import types
-from numba.extending import intrinsic
 
 from body_exudyn import kernels as K
+from cosim.ccall import as_voidptr, entry_point
 from body_exudyn.model import NQ, TreeData
 from body_exudyn.unit import BodyUnit
 
@@ -130,44 +129,6 @@ def _inertia_mul(Ic, k, w0, w1, w2, v0, v1, v2):
     return n0, n1, n2, f0, f1, f2
 
 
-@numba.njit(cache=True, inline="always")
-def _tip_position(I, G, Rs, os_, pos, i):
-    """kernels.tip_kinematics' tip position (same statements)."""
-    L = I[2 * NQ + i]
-    for r in range(3):
-        acc = os_[L, r]
-        for c in range(3):
-            acc += Rs[L, r, c] * G[K.G_TIP + 3 * i + c]
-        pos[i, r] = acc
-
-
-@numba.njit(cache=True, inline="always")
-def _tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i):
-    """kernels.tip_kinematics' tip Jacobian J[i] and velocity vel[i] = J[i] q_t (same statements)."""
-    L = I[2 * NQ + i]
-    for k in range(NQ):
-        for r in range(3):
-            J[i, r, k] = 0.0
-    k = L
-    while k >= 0:
-        if I[k] < 3:
-            for r in range(3):
-                J[i, r, k] = axes[k, r]
-        else:
-            dx = pos[i, 0] - os_[k, 0]
-            dy = pos[i, 1] - os_[k, 1]
-            dz = pos[i, 2] - os_[k, 2]
-            J[i, 0, k] = axes[k, 1] * dz - axes[k, 2] * dy
-            J[i, 1, k] = axes[k, 2] * dx - axes[k, 0] * dz
-            J[i, 2, k] = axes[k, 0] * dy - axes[k, 1] * dx
-        k = I[NQ + k]
-    for r in range(3):
-        acc = 0.0
-        for k in range(NQ):
-            acc += J[i, r, k] * qt[k]
-        vel[i, r] = acc
-
-
 @numba.njit(cache=True)
 def applied_forces(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, out):
     """``kernels.joint_forces`` with the work views passed in (same arithmetic, same order: the
@@ -181,9 +142,9 @@ def applied_forces(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, out):
     K.frames(q, I, G, Rs, os_, axes)
     if S[K.S_CONTACT_ON] > 0.5:
         for i in range(K.NTIP):
-            _tip_position(I, G, Rs, os_, pos, i)
+            K.tip_position(I, G, Rs, os_, pos, i)
             if pos[i, 2] <= 0.0:
-                _tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
+                K.tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
         K.contact_forces(pos, vel, S, True, lam)
         for i in range(K.NTIP):
             if lam[i, 0] != 0.0 or lam[i, 1] != 0.0 or lam[i, 2] != 0.0:
@@ -199,7 +160,7 @@ def _contact_spatial(I, G, S, Rs, os_, V, F, pos, vel, lam, p0x, p0y, p0z):
     (r x lambda, lambda) on the tip's link in the RNEA (instead of J^T lambda): no Jacobians."""
     for i in range(K.NTIP):
         L = I[2 * NQ + i]
-        _tip_position(I, G, Rs, os_, pos, i)
+        K.tip_position(I, G, Rs, os_, pos, i)
         rx = pos[i, 0] - p0x
         ry = pos[i, 1] - p0y
         rz = pos[i, 2] - p0z
@@ -593,17 +554,9 @@ T_LEN = T_TW + TW_LEN
 I_LEN = 2 * NQ + 2 * K.NTIP
 
 
-@intrinsic
-def _voidptr(typingctx, addr):
-    """An integer address as void*."""
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
-    return types.voidptr(types.intp), codegen
-
-
 @numba.njit(cache=True, inline="always")
 def _f64(a, off, shape):
-    return numba.carray(_voidptr(a + 8 * off), shape, np.float64)
+    return numba.carray(as_voidptr(a + 8 * off), shape, np.float64)
 
 
 @numba.njit(cache=True)
@@ -636,8 +589,8 @@ def step_packed(aT, aS, aI, aY, aC, n_next, h, solver, cmode):
     vs = _f64(aT, t + _T_VS, (NQ,))
     S = _f64(aS, 0, (K.S_LEN,))
     Y = _f64(aY, 0, (K.Y_LEN,))
-    I = numba.carray(_voidptr(aI), (I_LEN,), np.int64)
-    C = numba.carray(_voidptr(aC), (K.NTIP,), np.int32)
+    I = numba.carray(as_voidptr(aI), (I_LEN,), np.int64)
+    C = numba.carray(as_voidptr(aC), (K.NTIP,), np.int32)
     hs = exudyn_step_size(n_next, h)
     if rk4v(X, hs, I, G, S, D, solver, cmode, Rs, os_, axes, pos, vel, lam, J, Sm, V, A, F, Ic, M, Q, rhs,
             KQ, KV, qs, vs) != 0:
@@ -657,17 +610,6 @@ def run_packed(aT, aS, aI, aY, aC, n0, h, solver, cmode, targets, limb_k):
         if st != 0:
             return m + 1, st
     return targets.shape[0], 0
-
-
-def entry_point(fn, sig: str):
-    """The compiled overload's entry point (called without the dispatcher's type resolution), or
-    the dispatcher itself if this numba has none."""
-    if not fn.signatures:
-        fn.compile(sig)
-    try:
-        return fn.overloads[fn.signatures[0]].entry_point
-    except (AttributeError, KeyError, IndexError):  # pragma: no cover
-        return fn
 
 
 def _dyn(q, qt, td, S, W, TW, solver, cmode=0):
