@@ -21,6 +21,7 @@ import pandas as pd
 import pytest
 
 import faulty_fmus
+import loopback_dask
 from quadruped.cli import main as cosim_main
 from cosim.results import FolderLock, ResultStore
 
@@ -365,30 +366,8 @@ def test_two_pythonfmu_fmus_of_one_script_name_never_share_a_process(tmp_path, c
 @pytest.fixture
 def dask_cluster(request):
     """A `dask scheduler` and N `dask worker` processes (each with its nanny) on loopback."""
-    n = request.param
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        port = sk.getsockname()[1]
-    addr = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                               "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]
-    time.sleep(1.5)
-    for _ in range(n):
-        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1",
-                                       "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1"],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-    from distributed import Client
-    with Client(addr, timeout="30s") as c:
-        c.wait_for_workers(n, timeout=60)
-    yield addr
-    for p in procs[::-1]:
-        p.terminate()
-    for p in procs:
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    with loopback_dask.loopback_cluster(request.param) as addr:
+        yield addr
 
 
 def _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, options):

@@ -1,7 +1,6 @@
 """Studies at scale: a real multi-process Dask cluster on loopback, kill-and-resume, failure isolation."""
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -9,6 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+
+import loopback_dask
 
 from quadruped.runs import run_study
 from quadruped.study import load_study
@@ -46,38 +47,11 @@ def identical(a: Path, b: Path):
     pd.testing.assert_frame_equal(ra, rb)
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def loopback_cluster():
     """`dask scheduler` and two `dask worker` processes, started as separate commands."""
-    port = free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                               "--port", str(port), "--no-dashboard"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    time.sleep(1.5)
-    for _ in range(2):
-        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1",
-                                       "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1"], env=env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-    from distributed import Client
-    c = Client(addr, timeout="30s")
-    c.wait_for_workers(2, timeout=60)
-    c.close()
-    yield addr
-    for p in procs[::-1]:
-        p.terminate()
-    for p in procs:
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    with loopback_dask.loopback_cluster(2, env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}) as addr:
+        yield addr
 
 
 def test_cluster_results_are_bit_identical_to_serial(loopback_cluster, cpg_fmu, tmp_path):
