@@ -82,16 +82,18 @@ def validate(study: Study) -> list[int]:
     contract's behaviour (the controller driven alone against the study's body, with the contract's
     and the posture's parameters that every run shares: values a study varies on purpose, and
     non-contract tuning such as a stance-line offset, are the study's choice, not the controller's
-    conformance). Raises ValidationError with every problem of
-    the stage that failed."""
+    conformance). Raises ValidationError with every problem of the stage that failed."""
     from .behaviour import Posture
     from .contract import CONTRACTS, FAIL, behaviour_rows, check_fmu, non_contract_parameters, requirements
     runs = study.runs()
     h = runs[0].step_size_s
-    first = {u.name: dict(u.parameters) for u in runs[0].units}
-    shared = {name: {k: v for k, v in pars.items()
-                     if all(dict(u.parameters).get(k, object()) == v for r in runs for u in r.units if u.name == name)}
-              for name, pars in first.items()}
+    per_unit: dict[str, list[dict]] = {}
+    for r in runs:
+        for u in r.units:
+            per_unit.setdefault(u.name, []).append(dict(u.parameters))
+    missing = object()
+    shared = {name: {k: v for k, v in ps[0].items() if all(p.get(k, missing) == v for p in ps)}
+              for name, ps in per_unit.items()}
     contracted = [(name, u) for name, u in study.system.units.items() if u.contract and u.fmu_path is not None]
 
     def rows_text(name, u, rows):
@@ -110,7 +112,7 @@ def validate(study: Study) -> list[int]:
     problems = check_setups_isolated(runs, str(study.path))
     if problems:
         raise ValidationError(problems, str(study.path))
-    posture = Posture.of_body(shared.get("body")) if "body" in first else None
+    posture = Posture.of_body(shared["body"]) if "body" in shared else None
     for name, u in contracted:
         # the controller as its contract sees it: contract parameters, and the posture it shares with
         # the body (knees and stance depth, which system.knees / system.hip_height set on both). The
