@@ -57,6 +57,22 @@ class ExecutionError(Exception):
     """A study cannot start here (a bad option, an unreachable scheduler, a folder of another identity)."""
 
 
+#: How often a run is retried when its process was killed from outside (SIGKILL: the out-of-memory
+#: killer, an operator) or the run needs a fresh process: neither is the run's fault. One rule for
+#: every executor (the local pool and the child under a Dask worker); a Dask worker's own death is
+#: Dask's to retry (``retries=1`` on each task).
+RETRIES_NOT_THE_RUNS_FAULT = 1
+
+
+def retry_after(error: BaseException, tries: int) -> bool:
+    """Whether a run whose process failed with ``error`` after ``tries`` retries is tried again."""
+    if tries >= RETRIES_NOT_THE_RUNS_FAULT:
+        return False
+    if isinstance(error, ChildCrashed):
+        return error.returncode == -signal.SIGKILL  # killed from outside; a crash of its own fails the run
+    return isinstance(error, NeedsFreshProcess)
+
+
 @dataclass
 class StudyOutcome:
     store: ResultStore
@@ -358,48 +374,63 @@ def _hard_limit(timeout_s: float | None) -> float | None:
 
 
 def _in_child(child, run: PlannedRun, source: str, timeout_s, on_message) -> dict:
-    """One run in ``child``; a crash, a kill or an error outside the run becomes a failed run."""
+    """One run in ``child``; a crash, a kill or an error outside the run becomes a failed run, after
+    the retries of :func:`retry_after`."""
     from .run import encoded, failed_output
-    try:
-        return child.call("cosim.run:child_task", (run.config, run.run_id, run.identity, source, timeout_s),
-                          on_message=on_message, timeout_s=_hard_limit(timeout_s))
-    except ChildCrashed as e:
-        reason = e.reason
-    except ChildTimeout as e:
-        reason = str(e)
-    except ChildError as e:
-        reason = f"task-error: {str(e).splitlines()[0]}"
-    return encoded(failed_output(run.config, run.run_id, reason), run.run_id)
+    tries = 0
+    while True:
+        try:
+            return child.call("cosim.run:child_task", (run.config, run.run_id, run.identity, source, timeout_s),
+                              on_message=on_message, timeout_s=_hard_limit(timeout_s))
+        except ChildCrashed as e:
+            if retry_after(e, tries):
+                tries += 1
+                continue
+            reason = e.reason
+        except ChildTimeout as e:
+            reason = str(e)
+        except ChildError as e:
+            reason = f"task-error: {str(e).splitlines()[0]}"
+        return encoded(failed_output(run.config, run.run_id, reason), run.run_id)
 
 
 def _run_pool(todo: list[PlannedRun], batch: Batch, finished, message, n: int, timeout_s) -> None:
     """The runs on ``n`` warm child processes of this machine, each taking the next run when it is free.
 
     A crash fails its run (``crash: signal 11 (SIGSEGV)``) and the child is restarted for the next; a
-    child killed from outside (SIGKILL, e.g. by the out-of-memory killer) has its run retried once;
-    a child that exceeds the hard time limit is killed (``timeout``)."""
+    child killed from outside (SIGKILL, e.g. by the out-of-memory killer) has its run retried
+    (:func:`retry_after`, the rule of every executor); a child that exceeds the hard time limit is
+    killed (``timeout``)."""
     from multiprocessing.connection import wait as wait_any
     from .run import encoded, failed_output
 
     kids = pool(max(1, min(n, len(todo))), preload=preload_modules(batch))
     queue = list(todo)
     busy: dict[Child, tuple[PlannedRun, float | None]] = {}
-    retried: set[str] = set()
+    tries: dict[str, int] = {}
     hard = _hard_limit(timeout_s)
 
     def fail(run: PlannedRun, reason: str) -> None:
         finished(run, encoded(failed_output(run.config, run.run_id, reason), run.run_id))
+
+    def again(run: PlannedRun, error: BaseException) -> bool:
+        """Queue the run again if :func:`retry_after` says so."""
+        if not retry_after(error, tries.get(run.run_id, 0)):
+            return False
+        tries[run.run_id] = tries.get(run.run_id, 0) + 1
+        queue.insert(0, run)
+        return True
 
     def take(child: Child) -> None:
         run = queue.pop(0)
         try:
             child.submit("cosim.run:child_task", (run.config, run.run_id, run.identity, batch.source, timeout_s))
         except ChildCrashed as e:  # the child died before it took the run: the run itself is not at fault
-            queue.insert(0, run)
-            if run.run_id in retried:
-                queue.pop(0)
+            if tries.get(run.run_id, 0) >= RETRIES_NOT_THE_RUNS_FAULT:
                 fail(run, e.reason)
-            retried.add(run.run_id)
+            else:
+                tries[run.run_id] = tries.get(run.run_id, 0) + 1
+                queue.insert(0, run)
             return
         busy[child] = (run, time.monotonic() + hard if hard else None)
 
@@ -429,18 +460,12 @@ def _run_pool(todo: list[PlannedRun], batch: Batch, finished, message, n: int, t
                             break
                 except ChildCrashed as e:
                     del busy[child]
-                    if e.returncode == -signal.SIGKILL and run.run_id not in retried:
-                        retried.add(run.run_id)  # killed from outside: not the run's fault
-                        queue.insert(0, run)
-                    else:
+                    if not again(run, e):
                         fail(run, e.reason)
-                except NeedsFreshProcess:
+                except NeedsFreshProcess as e:
                     del busy[child]
-                    if run.run_id in retried:
+                    if not again(run, e):
                         fail(run, "task-error: needs a fresh process even in a new one")
-                    else:
-                        retried.add(run.run_id)
-                        queue.insert(0, run)
                 except ChildError as e:
                     del busy[child]
                     fail(run, f"task-error: {str(e).splitlines()[0]}")

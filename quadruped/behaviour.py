@@ -21,7 +21,7 @@ for (``Posture``: the defaults of body_exudyn.params, or a study's body paramete
 - in the last second on the ground: every swing lifts the tip at least ``SWING_LIFT_M`` above the
   ground; every stance moves the tip backwards by at least ``STANCE_BACK_M``;
 - continuity: no theta_ref changes by more than ``MAX_TARGET_STEP_RAD`` in one step;
-- landing counters (if the FMU has them): a counter rises only on a step where its contact rose.
+- landing counters (if the FMU has them): a counter rises by 1, only on a step whose contact is true.
 """
 from __future__ import annotations
 
@@ -291,14 +291,16 @@ def check_behaviour(fmu: str | Path, parameters: Mapping[str, float] | None = No
                     f"largest step {worst:.4f} rad ({_THETA[k[1]]} at t = {(k[0] + 1) * h:.4f} s)",
                     OK if worst <= MAX_TARGET_STEP_RAD else FAIL))
     if g.counters:
-        # step n (t_n -> t_n+1) gets contact cs[n]; its counters are cnt[n + 1]; the contact rose on
-        # step n when cs[n] is true and the previous step's (cs[n - 1]; false before the first) was not
-        rose = np.diff(cnt, axis=0) > 0
-        before = np.vstack([np.zeros((1, 4), dtype=bool), cs[:-2]])
-        touched = cs[:-1] & ~before
-        bad = int(np.sum(rose & ~touched))
-        rows.append(Row("landing counters", "rise only on a step whose contact rose",
-                        f"{int(rose.sum())} landings, {bad} without a rising contact", OK if bad == 0 else FAIL))
+        # step n (t_n -> t_n+1) gets contact cs[n]; its counters are cnt[n + 1]. A landing is counted
+        # while the foot is on the ground, one at a time: a counter may rise on any step whose contact
+        # input is true (on the rising edge, or later if the controller confirms a touchdown its own
+        # way), by 1. The recorder reads the counters after every step, so it needs nothing more.
+        step_rise = np.diff(cnt, axis=0)
+        rose = step_rise > 0
+        bad = int(np.sum(rose & ~cs[:-1])) + int(np.sum(step_rise > 1)) + int(np.sum(step_rise < 0))
+        rows.append(Row("landing counters", "rise by 1, only on a step whose contact is true",
+                        f"{int(rose.sum())} landings, {bad} off the ground, by more than 1 or backwards",
+                        OK if bad == 0 else FAIL))
     return rows
 
 

@@ -204,7 +204,8 @@ def cmd_status(a) -> int:
             s, why = "running", f"pid {info.get('pid')} on {info.get('host')}"
         label = {"ok": "done"}.get(s, s)
         print(f"  {r['index']:4d} {r['run_id']} {label}" + (f"  {why}" if why else ""))
-    return EXIT_OK
+    # 0 only when the folder holds the whole study, done: a script tells a partial folder by the code
+    return EXIT_OK if count["ok"] == len(runs) else EXIT_RUNS_FAILED
 
 
 def _calibration_status(d: Path) -> int:
@@ -218,7 +219,7 @@ def _calibration_status(d: Path) -> int:
         print(f"  in use: {st['holder']}")
     for b in st["batches"]:
         print(f"  {b['name']}: {b['ok']} of {b['runs']} runs done" + (f", {b['failed']} failed" if b["failed"] else ""))
-    return EXIT_OK
+    return EXIT_OK if st["complete"] >= st["trials"] else EXIT_RUNS_FAILED
 
 
 def cmd_report(a) -> int:
@@ -231,20 +232,24 @@ def cmd_report(a) -> int:
         path = write_index(d, a.output, a.format, errors)
         for sub, why in errors:
             print(f"cosim: warning: {sub}: no report ({why})", file=sys.stderr)
+        partial = bool(errors)
         for sub in set(study_folders(d)) - {f for f, _ in errors}:
             for rid, why in incomplete_runs(sub).items():
+                partial = True
                 print(f"cosim: warning: {sub.name}: run {rid} is incomplete ({why}) and left out of the report; "
                       f"rerun the study to recompute it", file=sys.stderr)
         print(path)
-        return EXIT_OK
+        return EXIT_RUNS_FAILED if partial else EXIT_OK
     if not (d / "calibration.json").is_file():
         read_manifest(a.dir)  # a clear error when DIR is not a cosim folder
     path = write_report(a.dir, a.output, a.format)
-    for rid, why in incomplete_runs(a.dir).items():
+    left_out = incomplete_runs(a.dir)
+    for rid, why in left_out.items():
         print(f"cosim: warning: run {rid} is incomplete ({why}) and left out of the report; rerun the study "
               f"to recompute it", file=sys.stderr)
     print(path)
-    return EXIT_OK
+    # written, but without some runs: the same code as a run with failed runs
+    return EXIT_RUNS_FAILED if left_out else EXIT_OK
 
 
 def cmd_reproduce(a) -> int:

@@ -104,7 +104,7 @@ BEHAVIOUR = (
     "on a flat ground at the stance depth, every swing lifts the tip at least 5 mm and every stance moves it "
     "at least 10 mm backwards",
     "no joint target changes by more than 0.02 rad in one 0.1 ms step (what the PD joints can follow)",
-    "a landing counter rises only on a step whose contact rose",
+    "a landing counter rises by 1, only on a step whose contact is true",
 )
 
 

@@ -26,18 +26,22 @@ DIAGNOSTICS = ("euler_1", "euler_2", "theta_w", "x_1", "v_x", "hip_1_z", "hip_2_
 
 
 @numba.njit(cache=True)
-def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
-    """Bit i set when limb i lands: a rising contact after >= min_off_steps steps off the ground.
+def track_contacts(contact, prev, off_steps, last_fall, last_rise, n, min_off_steps):
+    """Follow the four contact flags after step n; bit i set when limb i touched down: a rising
+    contact after >= min_off_steps steps off the ground.
 
     Chatter at lift-off and grazing early in swing reset the off counter, so they never count;
-    the last falling edge before a landing is that stride's lift-off.
+    the last falling edge before a landing is that stride's lift-off, the last rising edge its
+    touchdown (both in the contact signal's own time).
     """
     mask = 0
     for i in range(contact.shape[0]):
         c = contact[i] != 0
         if c:
-            if prev[i] == 0 and off_steps[i] >= min_off_steps:
-                mask |= 1 << i
+            if prev[i] == 0:
+                last_rise[i] = n
+                if off_steps[i] >= min_off_steps:
+                    mask |= 1 << i
             off_steps[i] = 0
         else:
             if prev[i] != 0:
@@ -48,21 +52,32 @@ def _detect_landings(contact, prev, off_steps, last_fall, n, min_off_steps):
 
 
 @numba.njit(cache=True)
-def _detect_at(ac, aprev, aoff, afall, n, min_off_steps):
-    """_detect_landings on the buffers at these addresses (called through its entry point: no array
-    unboxing per step)."""
-    return _detect_landings(numba.carray(as_voidptr(ac), (4,), np.int32), numba.carray(as_voidptr(aprev), (4,), np.int64),
-                            numba.carray(as_voidptr(aoff), (4,), np.int64),
-                            numba.carray(as_voidptr(afall), (4,), np.int64), n, min_off_steps)
-
-
-def _counter_changes(counts, prev_counts) -> int:
+def count_changes(counts, prev_counts):
+    """Bit i set when limb i's landing counter moved since the last call (the counter is the
+    controller's own report of a landing, read after every step whatever the stepping scheme)."""
     mask = 0
-    for i in range(len(counts)):
+    for i in range(counts.shape[0]):
         if counts[i] != prev_counts[i]:
             mask |= 1 << i
             prev_counts[i] = counts[i]
     return mask
+
+
+@numba.njit(cache=True)
+def _scan_at(ac, aprev, aoff, afall, arise, acount, apcount, n, min_off_steps):
+    """One compiled call per step on the buffers at these addresses (its entry point: no array
+    unboxing per step): the contacts are followed, and the landings returned as a bit mask, from
+    the controller's counters when ``acount`` is not 0, else from the touchdowns."""
+    four = (4,)
+    touched = track_contacts(numba.carray(as_voidptr(ac), four, np.int32),
+                              numba.carray(as_voidptr(aprev), four, np.int64),
+                              numba.carray(as_voidptr(aoff), four, np.int64),
+                              numba.carray(as_voidptr(afall), four, np.int64),
+                              numba.carray(as_voidptr(arise), four, np.int64), n, min_off_steps)
+    if acount == 0:
+        return touched
+    return count_changes(numba.carray(as_voidptr(acount), four, np.int32),
+                          numba.carray(as_voidptr(apcount), four, np.int64))
 
 
 def wrap_2pi(x):
@@ -74,18 +89,25 @@ class LandingRecorder(Observer):
     """One row per landing (the table ``events``), checked after every macro step.
 
     A landing is the controller's own event when it publishes landing counters (``landings_1..4``,
-    as PhaseResetCPG does: each count is one phase reset, Eq. 7, which is what the paper plots). For
-    a controller without them it is a rising body contact after at least ``min_off_s`` off the ground
-    (default 20 ms, a fifth of T_sw), so swapped controllers are still recorded. Lift-off times always
-    come from the body's contact flags. Each row holds the controller's phases after the step (so for
-    the phase-resetting CPG the landed limb shows φ_AEP), the phase differences of Eq. 5, the landing
-    phase, per-landing body diagnostics, the previous stance interval (for footprint diagrams and
-    duty factors), the current value of every swept quantity (the run's annotations) and the
-    ``constant`` values of the run's fixed sweep coordinates.
+    as PhaseResetCPG does: each count is one phase reset, Eq. 7, which is what the paper plots). The
+    counters are read after every macro step, and a landing is recorded on the step its counter
+    moved: the step the controller reports it, whatever the stepping scheme and whatever the delay
+    between the body and the controller (Gauss-Seidel, body first: the step the contact rose;
+    Jacobi: one step later; a sensor-delay unit in between: later still). ``touchdown_step`` is the
+    step of that limb's last rising contact flag (the body's touchdown, in the flag's own time).
+
+    For a controller without counters a landing is a rising contact flag after at least
+    ``min_off_s`` off the ground (default 20 ms, a fifth of T_sw), recorded on the step the flag
+    rose, so swapped controllers are still recorded. Lift-off times always come from the contact
+    flags. Each row holds the controller's phases after the step (so for the phase-resetting CPG
+    the landed limb shows φ_AEP), the phase differences of Eq. 5, the landing phase, per-landing
+    body diagnostics, the previous stance interval (for footprint diagrams and duty factors), the
+    current value of every swept quantity (the run's annotations) and the ``constant`` values of
+    the run's fixed sweep coordinates.
 
     ``contacts`` names the four signals the controller's ``contact_i`` inputs receive ('unit.var';
-    default the body's ``contact_i``): with a unit in between (a sensor delay), landings and
-    lift-offs are those the controller sees.
+    default the body's ``contact_i``): with a unit in between (a sensor delay), touchdowns and
+    lift-offs are those of the signal the controller is sent.
     """
 
     def __init__(self, body: str = "body", controller: str = "controller", min_off_s: float = 0.02,
@@ -115,7 +137,7 @@ class LandingRecorder(Observer):
         if self._counted:
             self._count_get, self._count = view.getter(self.controller, COUNTERS)
             self._count_get()
-            self._prev_count = self._count.astype(np.int64)
+            self._prev_count = self._count.astype(np.int64)  # landings before t = 0 are not events
         self._phase_get, self._phase = view.getter(self.controller, PHASES)
         self._has_land = all(n in cvars for n in LAND_PHASES)
         if self._has_land:
@@ -128,6 +150,7 @@ class LandingRecorder(Observer):
         self._prev = np.zeros(4, np.int64)
         self._off = np.full(4, 10**9, np.int64)  # the first touchdown of a swinging leg counts
         self._last_fall = np.full(4, -1, np.int64)
+        self._last_rise = np.full(4, -1, np.int64)
         self._last_land = np.full(4, -1, np.int64)
         self._min_off = int(round(self.min_off_s / view.h))
         self._contact_get()
@@ -135,29 +158,32 @@ class LandingRecorder(Observer):
         self._off[self._contact != 0] = 0
 
     def step_hook(self, view: RunView):
-        contact, prev, off, fall = self._contact, self._prev, self._off, self._last_fall
-        get, record = self._contact_get, self._record
+        contact, get, record = self._contact, self._contact_get, self._record
         assert contact.dtype == np.int32 and contact.flags.c_contiguous  # Boolean buffers (cosim.unit)
-        detect = entry_point(_detect_at, "int64(intp, intp, intp, intp, int64, int64)")
-        args = (contact.ctypes.data, prev.ctypes.data, off.ctypes.data, fall.ctypes.data)
+        scan = entry_point(_scan_at, "int64(intp, intp, intp, intp, intp, intp, intp, int64, int64)")
+        bufs = (contact, self._prev, self._off, self._last_fall, self._last_rise)
         if self._counted:
-            # A controller's landing (touchdown) counter only moves on a step where that contact rose
-            # (docs/controller-contract.md), so the counters are read only on such steps.
-            cget, counts, pcounts = self._count_get, self._count, self._prev_count
+            # The controller's counters are read after every step, whatever the scheme: a landing
+            # is recorded on the step the controller reports it (under Gauss-Seidel the step its
+            # contact rose; under Jacobi, where it sees each contact one step later, the next one).
+            counts = self._count
+            assert counts.dtype == np.int32 and counts.flags.c_contiguous  # Integer buffers
+            cget = self._count_get
+            args = tuple(b.ctypes.data for b in bufs) + (counts.ctypes.data, self._prev_count.ctypes.data)
 
             def hook():
                 get()
-                if detect(*args, view.n, 0):  # a contact rose on this step
-                    cget()
-                    mask = _counter_changes(counts, pcounts)
-                    if mask:
-                        record(view, mask)
+                cget()
+                mask = scan(*args, view.n, 0)
+                if mask:
+                    record(view, mask)
             return hook
+        args = tuple(b.ctypes.data for b in bufs) + (0, 0)
         min_off = self._min_off
 
         def hook():
             get()
-            mask = detect(*args, view.n, min_off)
+            mask = scan(*args, view.n, min_off)
             if mask:
                 record(view, mask)
         return hook
@@ -194,6 +220,7 @@ class LandingRecorder(Observer):
                    "delta_34": float(wrap_2pi(ph[2] - ph[3])),
                    "phi_land": land_phase,
                    "landing_phase_error": float((land_phase - aep + math.pi) % TWO_PI - math.pi),
+                   "touchdown_step": int(self._last_rise[i]),
                    "t_prev_land": self._last_land[i] * h if self._last_land[i] >= 0 else float("nan"),
                    "t_prev_liftoff": self._last_fall[i] * h if self._last_fall[i] >= 0 else float("nan")}
             for k, name in enumerate(self._diag_names):

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from quadruped import analysis
-from quadruped.recorders import _detect_landings
+from quadruped.recorders import count_changes, track_contacts
 
 
 def synthetic_events(delta13_seq, period=0.4, beta=0.75, run_id="r"):
@@ -66,12 +66,24 @@ def test_landing_detector_ignores_chatter_and_grazing():
     min_off = 200  # 20 ms at h = 0.1 ms
     seq = [1] * 50 + [0, 1, 0, 1, 1, 0] + [0] * 50 + [1] * 3 + [0] * 400 + [1] * 100
     prev = np.ones(1, np.int64); off = np.zeros(1, np.int64); fall = np.full(1, -1, np.int64)
-    hits, falls = [], []
+    rise = np.full(1, -1, np.int64)
+    hits, falls, rises = [], [], []
     for n, c in enumerate(seq):
-        m = _detect_landings(np.array([c], np.int32), prev, off, fall, n, min_off)
+        m = track_contacts(np.array([c], np.int32), prev, off, fall, rise, n, min_off)
         if m:
             hits.append(n)
             falls.append(int(fall[0]))
+            rises.append(int(rise[0]))
     land = len(seq) - 100
-    assert hits == [land]
+    assert hits == [land] and rises == [land]  # the touchdown's own step
     assert falls == [50 + 6 + 50 + 3]  # the last falling edge before the landing is the lift-off
+    assert int(rise[0]) == land
+
+
+def test_landing_counters_are_seen_on_the_step_they_move():
+    """The recorder's counter scan: each limb whose counter moved since the last step, once."""
+    prev = np.array([0, 2, 5, 7], np.int64)
+    assert count_changes(np.array([0, 2, 5, 7], np.int32), prev) == 0
+    assert count_changes(np.array([1, 2, 6, 7], np.int32), prev) == 0b0101
+    assert prev.tolist() == [1, 2, 6, 7]
+    assert count_changes(np.array([1, 2, 6, 7], np.int32), prev) == 0  # not again

@@ -4,6 +4,7 @@ targets at t = 0 fails, and so does each variant that breaks one property; `cosi
 and flags parameters outside the contract in either variant."""
 from __future__ import annotations
 
+import hashlib
 import re
 from pathlib import Path
 
@@ -59,7 +60,7 @@ def test_the_example_passes_and_counts_landings_only_on_touchdowns(example_fmu):
     assert all(st[i] == OK for i in BEHAVIOUR_ITEMS), rows
     assert st["landing counters"] == OK
     found = {r.item: r.found for r in rows}
-    assert re.search(r"(\d+) landings, 0 without", found["landing counters"])
+    assert re.search(r"(\d+) landings, 0 off the ground", found["landing counters"])
     assert int(re.search(r"(\d+) landings", found["landing counters"]).group(1)) > 20
 
 
@@ -91,13 +92,21 @@ def test_a_wrong_controller_conforms_by_name_but_fails_by_behaviour(tmp_path, ca
     ("continuity of theta_ref", [("            setattr(self, f\"theta_ref_{i + 1}_1\", t1)",
                                   "            setattr(self, f\"theta_ref_{i + 1}_1\", t1 + (0.05 if self._n == 12345 "
                                   "else 0.0))")], {}),
-    ("landing counters", [("            elif contact:\n                self._off_since[i] = t",
-                           "            elif contact:\n                self._off_since[i] = t\n"
-                           "                setattr(self, f\"landings_{i + 1}\", getattr(self, f\"landings_{i + 1}\") + 1)")],
+    # a counter that counts each landing twice
+    ("landing counters", [("                setattr(self, f\"landings_{i + 1}\", getattr(self, f\"landings_{i + 1}\") + 1)",
+                           "                setattr(self, f\"landings_{i + 1}\", getattr(self, f\"landings_{i + 1}\") + 2)")],
+     {}),
+    # a counter that moves now and then while its foot is in the air
+    ("landing counters", [("            contact = bool(getattr(self, f\"contact_{i + 1}\"))\n",
+                           "            contact = bool(getattr(self, f\"contact_{i + 1}\"))\n"
+                           "            if not contact and self._mode[i] == SWING and self._n % 1000 == 0:\n"
+                           "                setattr(self, f\"landings_{i + 1}\", getattr(self, f\"landings_{i + 1}\") + 1)\n")],
      {}),
 ])
 def test_each_property_fails_when_broken(tmp_path, example_fmu, item, edits, parameters):
-    fmu = _variant(tmp_path, "Broken" + "".join(w.capitalize() for w in re.findall(r"[a-z]+", item)), edits) \
+    # one FMU (and pythonfmu script module) name per variant: two variants of one item differ by their edits
+    tag = hashlib.sha256(repr(edits).encode()).hexdigest()[:6]
+    fmu = _variant(tmp_path, "Broken" + "".join(w.capitalize() for w in re.findall(r"[a-z]+", item)) + tag, edits) \
         if edits else example_fmu
     rows = check_behaviour(fmu, parameters)
     st = _status(rows)

@@ -128,7 +128,7 @@ def test_fmu_rebuilt_from_changed_c_is_a_changed_identity(done, tmp_path, capsys
     no_traceback(err)
     assert parts_snapshot(out) == before
     code, st, err = cli(capsys, "status", out)
-    assert code == 0 and "STALE" in st and "units.controller.sha256" in st, st
+    assert code == 0 and "STALE" in st and "units.controller.sha256" in st, st  # stale, but whole
     code, _, err = cli(capsys, "run", p, "--out", out, "--serial", "--no-progress", "--force")
     assert code == 0, err
     sup = list((out / "superseded").glob("*/parts/*/run.json"))
@@ -202,15 +202,30 @@ def test_a_deleted_or_damaged_part_is_noticed_and_rerun(done, tmp_path, capsys, 
     else:
         ev.write_bytes(b"not parquet")
     code, _, err = cli(capsys, "report", out)
-    assert code == 0 and rid in err and "incomplete" in err, err
+    assert code == 3 and rid in err and "incomplete" in err, err  # written, but without that run
     assert rid in (out / "report.html").read_text()
-    code, _, err = cli(capsys, "status", out)
-    assert code == 0
+    code, st, err = cli(capsys, "status", out)
+    assert code == 3 and "1 incomplete" in st, st
     code, _, err = cli(capsys, "run", p, "--out", out, "--serial", "--no-progress")
     assert code == 0 and f"rerunning {rid}" in err and "events.parquet" in err, err
+    assert cli(capsys, "report", out)[0] == 0 and cli(capsys, "status", out)[0] == 0  # whole again
     assert ResultStore(out).run_row(rid) is not None
     ref = pd.read_parquet(done[1] / "events.parquet")
     pd.testing.assert_frame_equal(pd.read_parquet(out / "events.parquet"), ref)
+
+
+def test_a_truncated_run_json_makes_status_and_report_say_partial(done, tmp_path, capsys):
+    """`cosim status` and `cosim report` exit 3 (written, but some runs are incomplete) on a folder
+    with a truncated run.json, as `cosim run` does for a study with failed runs."""
+    _, out = copy_done(done, tmp_path)
+    rid = json.loads((out / "manifest.json").read_text())["runs"][0]["run_id"]
+    rj = out / "parts" / rid / "run.json"
+    rj.write_bytes(rj.read_bytes()[: len(rj.read_bytes()) // 2])
+    code, st, _ = cli(capsys, "status", out)
+    assert code == 3 and "incomplete" in st, st
+    code, _, err = cli(capsys, "report", out)
+    assert code == 3 and rid in err, err
+    no_traceback(err)
 
 
 def test_a_second_writer_is_refused_naming_the_first(done, tmp_path, capsys):
@@ -370,7 +385,9 @@ def dask_cluster(request):
         yield addr
 
 
-def _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, options):
+def _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, options, which="worker_pid"):
+    """SIGKILL, 0.3 s into a run, the process ``which`` names in .running/ (``worker_pid``: the process
+    the executor watches, ``pid``: the run's own process)."""
     p = grid(tmp_path, cpg_fmu, heights=(0.015, 0.016, 0.017), dur=2.0)
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "quadruped.cli", "run", str(p), "--out", str(out), *options,
@@ -383,9 +400,9 @@ def _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, options):
                 info = json.loads(m.read_text())
             except ValueError:
                 continue
-            if info.get("worker_pid"):
+            if info.get(which):
                 time.sleep(0.3)
-                os.kill(info["worker_pid"], signal.SIGKILL)
+                os.kill(info[which], signal.SIGKILL)
                 killed = info
                 break
         time.sleep(0.05)
@@ -407,6 +424,13 @@ def test_a_killed_run_process_loses_nothing(tmp_path, cpg_fmu, workers):
     """SIGKILL the run process that holds a run (named by .running/): the run is retried in a restarted
     process; every run is recorded, as in a serial run."""
     _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, [f"--workers={workers}"])
+
+
+@pytest.mark.slow
+def test_a_killed_run_process_under_a_dask_worker_loses_nothing(tmp_path, cpg_fmu):
+    """SIGKILL the run's own process under a Dask worker (cosim.child, not the worker): the same retry
+    rule as the local pool's (cosim.batch.retry_after) runs it again, and the study exits 0."""
+    _kill_a_worker_holding_a_run(tmp_path, cpg_fmu, ["--dask", "--workers=1"], which="pid")
 
 
 @pytest.mark.slow
@@ -625,6 +649,15 @@ def test_status_and_report_of_a_folder_that_is_not_a_study(tmp_path, capsys):
 
 
 def test_exit_code_table_is_in_the_readme():
+    """The README's table lists exactly the codes the command line defines, each with its meaning."""
+    import re
+
+    from quadruped import cli as cli_module
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    for code in ("| 0 |", "| 1 |", "| 2 |", "| 3 |", "| 4 |", "| 130 |"):
-        assert code in readme, code
+    table = readme[readme.index("Exit codes of `cosim`"):]
+    rows = dict(re.findall(r"^\| (\d+) \| (.+?) \|$", table[:table.index("\n\n", table.index("| code |"))], re.M))
+    defined = {getattr(cli_module, n) for n in dir(cli_module) if n.startswith("EXIT_")}
+    assert {int(c) for c in rows} == defined, (sorted(rows), sorted(defined))
+    words = {0: "success", 1: "internal error", 2: "bad input", 3: "partial", 4: "contract", 130: "interrupted"}
+    for code, word in words.items():
+        assert word in rows[str(code)], (code, rows[str(code)])

@@ -6,7 +6,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from quadruped.runs import run_study
 from quadruped.report import tables, write_report
 from quadruped.study import load_study
 
@@ -15,10 +14,10 @@ STUDIES = Path(__file__).resolve().parent.parent / "studies"
 
 @pytest.mark.parametrize("name", ["fig5_waist_stiffness", "fig6_duty_factor", "fig7_return_maps",
                                   "fig8_body_parameters"])
-def test_quick_study_runs_and_reports(name, tmp_path):
+def test_quick_study_runs_and_reports(name, quick_results):
     study = load_study(STUDIES / f"{name}.toml", quick=True)
-    store = run_study(study, tmp_path, progress=False, serial=False, workers=2)
-    runs = store.read("runs")
+    tmp_path = quick_results(name)
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
     assert len(runs) == len(study.runs()) and (runs["status"] == "ok").all(), runs[["status", "reason"]]
     ev = pd.read_parquet(tmp_path / "events.parquet")
     # per-landing diagnostics (issue 5) are in the events
