@@ -27,6 +27,8 @@ N = V.N_LIMBS
 PI = 3.14159265358979323846
 TWO_PI = 2.0 * PI
 STANCE, SWING, LATE = 0, 1, 2
+LP_COMMANDED, LP_MEASURED = 0, 1                     # landing_position
+LATE_VERTICAL, LATE_CLOSED_CURVE, LATE_HOLD = 0, 1, 2  # late_foot
 
 
 def wrap_2pi(phi: float) -> float:
@@ -130,6 +132,10 @@ class PhaseResetCPGTwin:
         for n in ("knee_dir_fore", "knee_dir_hind"):
             if p[n] not in (1, -1):
                 raise ParameterError(f"{n} must be +1 or -1")
+        if p["landing_position"] not in (LP_COMMANDED, LP_MEASURED):
+            raise ParameterError("landing_position must be 0 (the commanded tip) or 1 (the measured tip)")
+        if p["late_foot"] not in (LATE_VERTICAL, LATE_CLOSED_CURVE, LATE_HOLD):
+            raise ParameterError("late_foot must be 0 (vertical descent), 1 (the closed curve) or 2 (held at the AEP)")
 
     def set_parameter(self, name: str, value: float) -> None:
         """Change a tunable parameter between steps (like fmi2SetReal in stepComplete)."""
@@ -213,16 +219,25 @@ class PhaseResetCPGTwin:
             u = min(max(u, 0.0), 1.0)
             x = x_pep + D_eff * (0.5 * (1.0 - math.cos(PI * u)))
             z = z_line + p["swing_height"] * math.sin(PI * u)
-        elif mode == LATE:  # lower part: straight down from the AEP, clamped at the reach
-            r_max = p["reach_fraction"] * (p["l1"] + p["l2"])
-            depth = p["descent_rate"] * (phi - phi_aep) / self.omega()
-            z_min = -math.sqrt(r_max * r_max - x_aep * x_aep)
-            if depth < 0.0:
-                depth = 0.0
-            x = x_aep
-            z = z_line - depth
-            if z < z_min:
-                z = z_min
+        elif mode == LATE:  # past the AEP without a touchdown: the late_foot option (model.c)
+            if p["late_foot"] == LATE_CLOSED_CURVE:  # the closed curve's lower arc back to the PEP
+                u = 1.0 + (phi - phi_aep) / (TWO_PI - phi_aep)
+                if u > 2.0:
+                    u = 2.0
+                x = x_pep + D_eff * (0.5 * (1.0 - math.cos(PI * u)))
+                z = z_line + p["swing_height"] * math.sin(PI * u)
+            elif p["late_foot"] == LATE_HOLD:  # held at the AEP on the stance line
+                x, z = x_aep, z_line
+            else:  # straight down from the AEP, clamped at the reach
+                r_max = p["reach_fraction"] * (p["l1"] + p["l2"])
+                depth = p["descent_rate"] * (phi - phi_aep) / self.omega()
+                z_min = -math.sqrt(r_max * r_max - x_aep * x_aep)
+                if depth < 0.0:
+                    depth = 0.0
+                x = x_aep
+                z = z_line - depth
+                if z < z_min:
+                    z = z_min
         else:  # stance: straight line LP -> PEP, linear in phase
             s = (phi - self.phi_start[i]) / (TWO_PI - self.phi_start[i])
             s = min(max(s, 0.0), 1.0)
@@ -277,8 +292,10 @@ class PhaseResetCPGTwin:
     def stance(self) -> np.ndarray:
         return np.array([m == STANCE for m in self.mode])
 
-    def step(self, contacts: Sequence[bool]) -> None:
-        """One communication step t_n -> t_n + h with contact_i(t_{n+1}) (Gauss-Seidel order)."""
+    def step(self, contacts: Sequence[bool], theta: Sequence[Sequence[float]] | None = None) -> None:
+        """One communication step t_n -> t_n + h with contact_i(t_{n+1}) (Gauss-Seidel order) and, for
+        landing_position = 1, the measured joint angles theta[i] = (hip, knee) of the same instant
+        (default: the inputs' start values, the standing posture)."""
         p = self.p
         h = self.h
         n_sub = 1
@@ -304,7 +321,12 @@ class PhaseResetCPGTwin:
                 continue  # chatter in stance is ignored
             # (3) landing -> phase resetting (Eq. 7)
             if contact and self.armed[i]:
-                self.lp[i] = self.tip_target(i, D_eff, phi_aep)
+                if p["landing_position"] == LP_MEASURED:
+                    t1, t2 = theta[i] if theta is not None else V.STANDING_ANGLES[i + 1]
+                    self.lp[i] = (-p["l1"] * math.sin(t1) - p["l2"] * math.sin(t1 + t2),
+                                  -p["l1"] * math.cos(t1) - p["l2"] * math.cos(t1 + t2))
+                else:
+                    self.lp[i] = self.tip_target(i, D_eff, phi_aep)
                 self.phi_land[i] = wrap_2pi(self.phi[i])
                 self.phi[i] = phi_aep
                 self.phi_start[i] = phi_aep

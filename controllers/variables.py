@@ -69,6 +69,22 @@ PHI0_DEFAULT = (math.pi / 2 + 0.1, 3 * math.pi / 2 + 0.1, 0.1, math.pi + 0.1)
 LIMB_NAMES = {1: "right fore", 2: "left fore", 3: "right hind", 4: "left hind"}
 
 
+def _standing_angles(depth: float = 0.14, l1: float = 0.08, l2: float = 0.08) -> dict[int, tuple[float, float]]:
+    """Joint angles of each limb with its tip straight below the hip at ``depth`` (m), the default knees
+    (fore forward, hind backward): the start values of the measured-angle inputs (the body's standing
+    posture, body_exudyn.params.BodyParams.standing_angles)."""
+    out = {}
+    for i in range(1, 5):
+        c2 = (depth * depth - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        t2 = math.copysign(math.acos(max(-1.0, min(1.0, c2))), 1.0 if i <= 2 else -1.0)
+        t1 = -math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+        out[i] = (t1, t2)
+    return out
+
+
+STANDING_ANGLES = _standing_angles()
+
+
 # Gait presets of KuramotoCPG: offsets psi_i (rad) with Delta*_ij = psi_i - psi_j, so that
 # [Delta_12 Delta_13 Delta_34] = [pi pi/2 pi] (walk), [pi pi pi] (trot), [pi 0 pi] (pace) (Sec. II B 3).
 # Index 0 is "custom" (Delta_i_j as set). build.py writes this table into the FMU's config.h (CPG_GAIT_PSI),
@@ -146,6 +162,13 @@ def _build(variant: str = "PhaseResetCPG") -> list[Variable]:
       description="contact must stay false this long in swing before a landing can count")
     P("arm_fraction", "Real", variability="tunable", c_field="par.arm_fraction", unit="1", start=0.5,
       description="swing must pass this fraction of phi_AEP (0.5 = apex) before a landing can count")
+    # --- structural choices the paper leaves unstated (docs/cpg.md, "Unstated structure") ---
+    P("landing_position", "Integer", variability="fixed", c_field="par.landing_position", unit="1", start=0,
+      description="the landing position LP where the stance line starts (Sec. II B 2) [-]: 0 the commanded tip "
+                  "at the touchdown, 1 the tip measured from the joint-angle inputs theta_i_j")
+    P("late_foot", "Integer", variability="fixed", c_field="par.late_foot", unit="1", start=0,
+      description="a swing past the AEP without a touchdown [-]: 0 straight down at descent_rate, 1 the closed "
+                  "curve's lower arc (the upper arc mirrored) back to the PEP, 2 held at the AEP")
 
     # --- fixed parameters: structure of the leg and the start state ---
     for i in range(1, 5):
@@ -171,6 +194,12 @@ def _build(variant: str = "PhaseResetCPG") -> list[Variable]:
         v.append(Variable(f"contact_{i}", "Boolean", "input", "discrete", f"in.contact[{i-1}]", "1",
                           f"true while the tip of limb {i} ({LIMB_NAMES[i]}) touches the ground [-]",
                           start=False))
+    for i in range(1, 5):
+        for j in (1, 2):
+            v.append(Variable(f"theta_{i}_{j}", "Real", "input", "continuous", f"in.theta[{i-1}][{j-1}]", "rad",
+                              f"measured angle of joint {j} ({'hip' if j == 1 else 'knee'}) of limb {i}, used for "
+                              f"the landing position when landing_position = 1",
+                              start=STANDING_ANGLES[i][j - 1]))
 
     # --- outputs ---
     O = lambda *a, **k: v.append(Variable(*a, causality="output", **k))  # noqa: E731

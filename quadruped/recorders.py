@@ -100,7 +100,9 @@ class LandingRecorder(Observer):
     ``min_off_s`` off the ground (default 20 ms, a fifth of T_sw), recorded on the step the flag
     rose, so swapped controllers are still recorded. Lift-off times always come from the contact
     flags. Each row holds the controller's phases after the step (so for the phase-resetting CPG
-    the landed limb shows φ_AEP), the phase differences of Eq. 5, the landing phase, per-landing
+    the landed limb shows φ_AEP), the phase differences of Eq. 5 after this step's resets
+    (``delta_13``) and just before them (``delta_13_before_reset``: each limb that landed on this
+    step at its ``phi_land``; Fig. 5 reads Δ13 "at foot contact", which is either), the landing phase, per-landing
     body diagnostics, the previous stance interval (for footprint diagrams and duty factors), the
     current value of every swept quantity (the run's annotations) and the ``constant`` values of
     the run's fixed sweep coordinates.
@@ -209,6 +211,8 @@ class LandingRecorder(Observer):
         ph = self._phase
         sweep = {**self.constant, **view.annotations}
         aep = self._aep()
+        # the phases just before this step's resets (Eq. 7): each limb that landed at its phi_land
+        pre = [float(self._land[k]) if self._has_land and mask & (1 << k) else float(ph[k]) for k in range(4)]
         for i in range(4):
             if not mask & (1 << i):
                 continue
@@ -218,6 +222,9 @@ class LandingRecorder(Observer):
                    "phase_4": float(ph[3]),
                    "delta_12": float(wrap_2pi(ph[0] - ph[1])), "delta_13": float(wrap_2pi(ph[0] - ph[2])),
                    "delta_34": float(wrap_2pi(ph[2] - ph[3])),
+                   "delta_12_before_reset": float(wrap_2pi(pre[0] - pre[1])),
+                   "delta_13_before_reset": float(wrap_2pi(pre[0] - pre[2])),
+                   "delta_34_before_reset": float(wrap_2pi(pre[2] - pre[3])),
                    "phi_land": land_phase,
                    "landing_phase_error": float((land_phase - aep + math.pi) % TWO_PI - math.pi),
                    "touchdown_step": int(self._last_rise[i]),

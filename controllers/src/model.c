@@ -87,6 +87,10 @@ int cpg_check_parameters(const CPGParameters *p, char *msg, size_t msg_len) {
         FAIL("debounce_time = %g s must be >= 0", p->debounce_time);
     if (!(p->arm_fraction >= 0.0 && p->arm_fraction <= 1.0))
         FAIL("arm_fraction = %g must be in [0, 1]", p->arm_fraction);
+    if (p->landing_position != CPG_LP_COMMANDED && p->landing_position != CPG_LP_MEASURED)
+        FAIL("landing_position = %d must be 0 (the commanded tip) or 1 (the measured tip)", p->landing_position);
+    if (p->late_foot < CPG_LATE_VERTICAL || p->late_foot > CPG_LATE_HOLD)
+        FAIL("late_foot = %d must be 0 (vertical descent), 1 (the closed curve) or 2 (held at the AEP)", p->late_foot);
     for (i = 0; i < CPG_N_LIMBS; i++)
         if (!(p->phi0[i] >= 0.0 && p->phi0[i] < CPG_TWO_PI)) FAIL("phi0_%d = %g rad must be in [0, 2pi)", i + 1, p->phi0[i]);
     if (!(p->internal_step >= 0.0 && isfinite(p->internal_step)))
@@ -192,15 +196,30 @@ static void tip_target(const CPGModel *m, int i, double D_eff, double phi_aep, d
         *x = x_pep + D_eff * (0.5 * (1.0 - cos(CPG_PI * u)));
         *z = z_line + p->swing_height * sin(CPG_PI * u);
     } else if (m->st.mode[i] == CPG_LATE) {
-        /* lower part: straight down from the AEP at descent_rate (per nominal phase rate omega),
-         * clamped at reach_fraction*(l1+l2) */
-        double r_max = p->reach_fraction * (p->l1 + p->l2);
-        double depth = p->descent_rate * (phi - phi_aep) / cpg_omega(p);
-        double z_min = -sqrt(r_max * r_max - x_aep * x_aep);
-        if (depth < 0.0) depth = 0.0;
-        *x = x_aep;
-        *z = z_line - depth;
-        if (*z < z_min) *z = z_min;
+        /* Past the AEP without a touchdown. Sec. II B 2 says only that the swing curve "continues
+         * until the limb tip touches the ground"; how it continues is the late_foot option. */
+        if (p->late_foot == CPG_LATE_CLOSED_CURVE) {
+            /* the closed curve's lower arc, the upper arc mirrored below the stance line: from the AEP
+             * back to the PEP over the stance phases phi_AEP..2pi, depth swing_height at mid-way */
+            double u = 1.0 + (phi - phi_aep) / (CPG_TWO_PI - phi_aep);
+            if (u > 2.0) u = 2.0;
+            *x = x_pep + D_eff * (0.5 * (1.0 - cos(CPG_PI * u)));
+            *z = z_line + p->swing_height * sin(CPG_PI * u);
+        } else if (p->late_foot == CPG_LATE_HOLD) {
+            /* held at the AEP on the stance line until the ground comes to it */
+            *x = x_aep;
+            *z = z_line;
+        } else {
+            /* straight down from the AEP at descent_rate (per nominal phase rate omega), clamped at
+             * reach_fraction*(l1+l2) */
+            double r_max = p->reach_fraction * (p->l1 + p->l2);
+            double depth = p->descent_rate * (phi - phi_aep) / cpg_omega(p);
+            double z_min = -sqrt(r_max * r_max - x_aep * x_aep);
+            if (depth < 0.0) depth = 0.0;
+            *x = x_aep;
+            *z = z_line - depth;
+            if (*z < z_min) *z = z_min;
+        }
     } else {
         /* stance: straight line LP -> PEP, linear in phase from phi_start (= phi_AEP at landing) to 2pi */
         double s = (phi - m->st.phi_start[i]) / (CPG_TWO_PI - m->st.phi_start[i]);
@@ -209,6 +228,12 @@ static void tip_target(const CPGModel *m, int i, double D_eff, double phi_aep, d
         *x = m->st.lp_x[i] + (x_pep - m->st.lp_x[i]) * s;
         *z = m->st.lp_z[i] + (z_line - m->st.lp_z[i]) * s;
     }
+}
+
+/* Two-link forward kinematics in the contract's convention (the tip relative to the hip, body frame). */
+static void forward_kinematics(double t1, double t2, double l1, double l2, double *x, double *z) {
+    *x = -l1 * sin(t1) - l2 * sin(t1 + t2);
+    *z = -l1 * cos(t1) - l2 * cos(t1 + t2);
 }
 
 /* Two-link inverse kinematics in the contract's convention:
@@ -302,11 +327,16 @@ void cpg_do_step(CPGModel *m, double h) {
         }
         if (m->st.mode[i] == CPG_STANCE) continue; /* contact chatter in stance is ignored */
 
-        /* (3) landing -> phase resetting, Eq. 7: phi_i jumps to phi_AEP; LP = tip at this instant.
-         * Without resetting the phase runs on and the stance line starts at the touchdown phase. */
+        /* (3) landing -> phase resetting, Eq. 7: phi_i jumps to phi_AEP; LP = the tip at this instant
+         * ("a straight line from the landing position (LP) to the PEP", Sec. II B 2): the commanded
+         * tip, or the tip measured from the joint angles (landing_position). Without resetting the
+         * phase runs on and the stance line starts at the touchdown phase. */
         if (contact && m->st.armed[i]) {
             double x, z;
-            tip_target(m, i, D_eff, phi_aep, &x, &z);
+            if (p->landing_position == CPG_LP_MEASURED)
+                forward_kinematics(m->in.theta[i][0], m->in.theta[i][1], p->l1, p->l2, &x, &z);
+            else
+                tip_target(m, i, D_eff, phi_aep, &x, &z);
             m->st.lp_x[i] = x;
             m->st.lp_z[i] = z;
             m->out.phi_land[i] = wrap_2pi(m->st.phi[i]);

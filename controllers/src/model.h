@@ -14,6 +14,8 @@
 #define CPG_TWO_PI (2.0 * CPG_PI)
 
 typedef enum { CPG_STANCE = 0, CPG_SWING = 1, CPG_LATE = 2 } CPGMode;
+typedef enum { CPG_LP_COMMANDED = 0, CPG_LP_MEASURED = 1 } CPGLandingPosition;
+typedef enum { CPG_LATE_VERTICAL = 0, CPG_LATE_CLOSED_CURVE = 1, CPG_LATE_HOLD = 2 } CPGLateFoot;
 
 typedef struct {
     /* tunable */
@@ -29,6 +31,10 @@ typedef struct {
     double descent_rate;               /* m/s */
     double debounce_time;              /* s */
     double arm_fraction;               /* 1 */
+    /* structural choices the paper leaves unstated (docs/cpg.md, "Unstated structure") */
+    int landing_position;              /* LP of the stance line: 0 the commanded tip, 1 the measured tip */
+    int late_foot;                     /* a swing past the AEP: 0 vertical descent, 1 the closed curve's lower
+                                        * arc back to the PEP, 2 held at the AEP */
     /* fixed */
     double phi0[CPG_N_LIMBS];          /* rad */
     double l1, l2;                     /* m */
@@ -45,6 +51,7 @@ typedef struct {
 
 typedef struct {
     int contact[CPG_N_LIMBS];          /* boolean */
+    double theta[CPG_N_LIMBS][2];      /* rad, measured joint angles (used with landing_position = 1) */
 } CPGInputs;
 
 typedef struct {

@@ -20,6 +20,7 @@ _PHASES = [f"phase_{i}" for i in range(1, 5)]
 _THETAS = [f"theta_ref_{i}_{j}" for i in range(1, 5) for j in (1, 2)]
 _TIPS = [f"tip_ref_{i}_{c}" for i in range(1, 5) for c in ("x", "z")]
 _CONTACTS = [f"contact_{i}" for i in range(1, 5)]
+_MEASURED = [f"theta_{i}_{j}" for i in range(1, 5) for j in (1, 2)]
 
 
 class CPGFmu:
@@ -53,6 +54,7 @@ class CPGFmu:
         self._theta_vr = [self.vr[n] for n in _THETAS]
         self._tip_vr = [self.vr[n] for n in _TIPS]
         self._contact_vr = [self.vr[n] for n in _CONTACTS]
+        self._measured_vr = [self.vr[n] for n in _MEASURED if n in self.vr]
 
     # ---------- lifecycle ----------
     def init(self, **parameters) -> "CPGFmu":
@@ -87,9 +89,12 @@ class CPGFmu:
             return self.fmu.getInteger([self.vr[name]])[0]
         return bool(self.fmu.getBoolean([self.vr[name]])[0])
 
-    def step(self, contacts: Sequence[bool]) -> None:
-        """Gauss-Seidel order: contact(t_{n+1}) is set, then the step t_n -> t_{n+1}."""
+    def step(self, contacts: Sequence[bool], theta=None) -> None:
+        """Gauss-Seidel order: contact(t_{n+1}) (and the measured joint angles theta[4][2], if given) are
+        set, then the step t_n -> t_{n+1}."""
         self.fmu.setBoolean(self._contact_vr, [bool(c) for c in contacts])
+        if theta is not None:
+            self.fmu.setReal(self._measured_vr, [float(x) for x in np.asarray(theta).ravel()])
         self.fmu.doStep(currentCommunicationPoint=self.n * self.h, communicationStepSize=self.h)
         self.n += 1
 
