@@ -29,8 +29,9 @@ def cmd_run(a) -> int:
     from cosim.batch import check_options
     from .runs import prestart, print_warnings, run_study_outcome, validate
     from .study import load_study
+    from .ssp import is_ssp_file
     check_options(a.workers, a.scheduler, a.timeout)
-    if a.study.endswith(".ssp"):
+    if is_ssp_file(a.study):
         return _run_ssp(a)
     study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
     print_warnings(study)
@@ -53,22 +54,30 @@ def cmd_run(a) -> int:
     return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
 
 
-def _run_ssp(a) -> int:
-    """An SSP file as a single study: its one run, into --out (default results/<file stem>)."""
+def _ssp_batch_checked(a, cmd: str):
+    """An SSP file's batch of one run, checked as `cosim run` checks it before running: the archive,
+    the SSD against the SSP 1.0 schema, components, connectors, connections and parameters
+    (quadruped.ssp), then the units built, connected and initialised in a child process."""
+    from cosim.system import ValidationError
+    from .runs import check_setups_isolated
     from .ssp import SspError, ssp_batch
     if a.quick:
-        raise CliError(f"run {a.study}: an SSP file has no quick variant")
-    out = Path(a.out) if a.out else Path("results") / Path(a.study).stem
+        raise CliError(f"{cmd} {a.study}: an SSP file has no quick variant")
     try:
         batch = ssp_batch(Path(a.study))
     except SspError as e:
         raise CliError(str(e)) from None
-    from cosim.batch import run_batch
-    from cosim.system import ValidationError
-    from .runs import check_setups_isolated
     problems = check_setups_isolated([r.config for r in batch.runs], a.study)
     if problems:
         raise ValidationError(problems, a.study)
+    return batch
+
+
+def _run_ssp(a) -> int:
+    """An SSP file as a single study: its one run, into --out (default results/<file stem>)."""
+    out = Path(a.out) if a.out else Path("results") / Path(a.study).stem
+    batch = _ssp_batch_checked(a, "run")
+    from cosim.batch import run_batch
     res = run_batch(batch, out, progress=not a.no_progress, serial=True, scheduler=a.scheduler,
                     timeout_s=a.timeout, force=a.force, retry_failed=a.retry_failed, dask=a.dask)
     print(f"{res.total} run(s) in {out}: {res.ok} ok, {res.failed} failed")
@@ -99,7 +108,14 @@ def _calibrate(study, out: Path, a) -> int:
 
 def cmd_validate(a) -> int:
     from .runs import print_warnings, validate
+    from .ssp import is_ssp_file
     from .study import load_study
+    if is_ssp_file(a.study):
+        (r,) = _ssp_batch_checked(a, "validate").runs
+        c = r.config
+        units = ", ".join(f"{u.name} {Path(u.fmu).name}" for u in c.units)
+        print(f"{a.study}: valid (SSP 1.0, 1 run: {c.steps} steps of {c.step_size_s:g} s, {c.scheme}; {units})")
+        return EXIT_OK
     study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
     print_warnings(study)
     ids = validate(study)
@@ -110,6 +126,12 @@ def cmd_validate(a) -> int:
 
 def cmd_inspect(a) -> int:
     from cosim.fmu_unit import read_fmu_description, variables_from_description
+    from .ssp import is_ssp_file
+    if is_ssp_file(a.fmu):
+        if a.contract or a.behaviour:
+            raise CliError(f"inspect --contract/--behaviour: {a.fmu} is an SSP file; give the controller's FMU "
+                           f"(`cosim inspect {a.fmu}` lists its components)")
+        return _inspect_ssp(a.fmu)
     if a.behaviour and not a.contract:
         raise CliError("inspect --behaviour: give --contract quadruped-controller too")
     if a.contract:  # conformance table; exit 0 only when the FMU conforms
@@ -128,6 +150,33 @@ def cmd_inspect(a) -> int:
         print(f"  {v.name:<{w}}  {v.type.value:<7} {v.causality.value:<19} {v.variability.value:<11} "
               f"{v.unit:<8} {'' if v.start is None else v.start}")
     return 0
+
+
+def _inspect_ssp(path: str) -> int:
+    from .ssp import SspError, inspect_ssp
+    try:
+        s = inspect_ssp(Path(path))
+    except SspError as e:
+        raise CliError(str(e)) from None
+    span = (f"{s.start_s:g}..{s.stop_s:g} s" if s.start_s is not None and s.stop_s is not None
+            else "no start/stop time")
+    step = f"base step {s.step_size_s:g} s (OSP annotation)" if s.step_size_s else "no step size (no OSP annotation)"
+    print(f"{path}: SSP 1.0, system '{s.system}'" + (f" ({s.generation_tool})" if s.generation_tool else ""))
+    print(f"  default experiment: {span}, {step}; annotations: {', '.join(s.annotations) or 'none'}")
+    print(f"  components ({len(s.components)}):")
+    w = max((len(c.name) for c in s.components), default=4)
+    for c in s.components:
+        print(f"    {c.name:<{w}}  {c.source}  FMI {c.fmi_version} model '{c.model_name}'  {c.size_bytes} bytes  "
+              f"sha256 {c.sha256}")
+    print(f"  connections ({len(s.connections)}):")
+    for src, dst in s.connections:
+        print(f"    {src} -> {dst}")
+    print(f"  parameter sets ({len(s.parameter_sets)}):")
+    for ps in s.parameter_sets:
+        print(f"    {ps.component}: '{ps.name}' ({ps.source}), {len(ps.values)} value(s)")
+        for name, typ, value, unit in ps.values:
+            print(f"      {name} = {value} ({typ}{', ' + unit if unit else ''})")
+    return EXIT_OK
 
 
 def cmd_fmu_build(a) -> int:
@@ -312,13 +361,15 @@ def parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check a study without running it",
                        description="Parse the study, build/load the controller FMU, check every connection "
                                    "and parameter, and initialise the units once.")
-    v.add_argument("study")
+    v.add_argument("study", help="study TOML file, or an SSP file (checked as `cosim run` would, short of running)")
     v.add_argument("--quick", action="store_true", help="check the [quick] variant")
     v.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
     v.set_defaults(fn=cmd_validate)
-    i = sub.add_parser("inspect", help="list an FMU's variables", description="Show an FMU's interface, or "
-                       "with --contract check it against a contract (exit 0 only when it conforms, 4 if not).")
-    i.add_argument("fmu")
+    i = sub.add_parser("inspect", help="list an FMU's variables, or an SSP file's contents",
+                       description="Show an FMU's interface, or with --contract check it against a contract (exit "
+                       "0 only when it conforms, 4 if not). Given an SSP file: its components (FMU, sha256, size), "
+                       "connections and parameter sets with their values.")
+    i.add_argument("fmu", help="an FMU, or an SSP file")
     i.add_argument("--contract", choices=["quadruped-controller"],
                    help="check conformance to this contract (docs/controller-contract.md) and print a table")
     i.add_argument("--behaviour", action="store_true", help="with --contract: also drive the FMU alone with "

@@ -129,3 +129,108 @@ def test_bad_ssp_files_get_clear_errors(tmp_path, capsys, exported):
                   '[units.q]\ntype = "mock:Quadratic"\n')
     assert cosim_main(["export-ssp", str(py), "-o", str(tmp_path / "d.ssp")]) == 2
     assert "unit 'q' is a Python unit (mock:Quadratic)" in capsys.readouterr().err
+
+
+def edited(src: Path, dst: Path, edits: dict[str, list[tuple[bytes, bytes]]]) -> Path:
+    """A copy of an SSP archive with byte replacements in some members (each must apply)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for name in zin.namelist():
+            data = zin.read(name)
+            for old, new in edits.get(name, []):
+                assert old in data, (name, old)
+                data = data.replace(old, new)
+            zout.writestr(name, data)
+    return dst
+
+
+def test_the_export_carries_libcosims_step_and_one_parameter_set_name(exported):
+    """libcosim needs the OSP step annotation (libcosimpy crashes without one), with its namespace on
+    the root element; Ecos applies parameter sets by name, one name per init: every SSV carries the
+    system's name (tests/test_interop.py runs the file in both)."""
+    import xml.etree.ElementTree as ET
+    from quadruped.ssp import NS
+    z = zipfile.ZipFile(exported / "trot.ssp")
+    text = z.read("SystemStructure.ssd").decode("utf-8")
+    root_tag = text[text.index("<ssd:SystemStructureDescription"):].split(">", 1)[0]
+    assert f'xmlns:osp="{NS["osp"]}"' in root_tag and text.count("xmlns:osp") == 1
+    root = ET.fromstring(text)
+    (osp,) = [a for a in root.iter(f"{{{NS['ssc']}}}Annotation") if a.get("type") == "com.opensimulationplatform"]
+    (algo,) = osp.findall(f"{{{NS['osp']}}}Algorithm/{{{NS['osp']}}}FixedStepAlgorithm")
+    assert float(algo.get("baseStepSize")) == H
+    system = root.find(f"{{{NS['ssd']}}}System").get("name")
+    assert system == "trot"
+    names = {ET.fromstring(z.read(n)).get("name") for n in z.namelist() if n.endswith(".ssv")}
+    assert names == {system}
+
+
+def test_cosim_validate_checks_an_ssp_file_as_run_does(exported, tmp_path, capsys):
+    ssp = exported / "trot.ssp"
+    assert cosim_main(["validate", str(ssp)]) == 0
+    out = capsys.readouterr().out
+    assert "valid (SSP 1.0, 1 run: 60000 steps of 0.0001 s, gauss-seidel; body QuadrupedBody.fmu, controller " \
+           "PhaseResetCPG.fmu)" in out
+    cases = {  # each broken file: what the error must name
+        "schema": ({"resources/controller.ssv": [(b'<ssv:Real value="0.3"', b'<ssv:Real value="fast"')]},
+                   ["resources/controller.ssv Parameter 'T_st'", "'fast' is not a valid value", "SSP 1.0 schema"]),
+        "type": ({"resources/controller.ssv": [(b'name="D"><ssv:Real value="0.056" unit="m"/>',
+                                                b'name="D"><ssv:Integer value="1"/>')]},
+                 ["parameter controller.D is Integer in the SSV but Real in the FMU"]),
+        "connector": ({"SystemStructure.ssd": [(b'<ssd:Connector name="contact_1" kind="input">',
+                                                b'<ssd:Connector name="contact_one" kind="input">')]},
+                      ["component 'controller': connector 'contact_one' is not a variable of its FMU",
+                       "connection body.contact_1 -> controller.contact_1: element 'controller' has no connector "
+                       "'contact_1'"]),
+        "not settable": ({"resources/controller.ssv": [(b'name="T_st"', b'name="phase_1"')]},
+                         ["unit 'controller' variable 'phase_1' is a output, not a settable parameter"]),
+        "missing ssv": ({"SystemStructure.ssd": [(b'source="resources/body.ssv"', b'source="resources/nobody.ssv"')]},
+                        ["component 'body': ParameterBinding source resources/nobody.ssv is not in the archive"]),
+        "transformation": ({"SystemStructure.ssd": [(
+            b'endConnector="contact_1"/>',
+            b'endConnector="contact_1"><ssc:LinearTransformation factor="2"/></ssd:Connection>')]},
+            ["connection body.contact_1 -> controller.contact_1: LinearTransformation is not supported"]),
+    }
+    for label, (edits, wanted) in cases.items():
+        bad = edited(ssp, tmp_path / f"{label.replace(' ', '_')}.ssp", edits)
+        assert cosim_main(["validate", str(bad)]) == 2, label
+        err = capsys.readouterr().err
+        assert str(bad) in err and "Traceback" not in err, (label, err)
+        for w in wanted:
+            assert w in err, (label, w, err)
+    assert cosim_main(["validate", str(ssp), "--quick"]) == 2
+    assert "an SSP file has no quick variant" in capsys.readouterr().err
+
+
+def test_cosim_inspect_lists_an_ssp_files_contents(exported, capsys):
+    import hashlib
+    ssp = exported / "trot.ssp"
+    assert cosim_main(["inspect", str(ssp)]) == 0
+    out = capsys.readouterr().out
+    z = zipfile.ZipFile(ssp)
+    for comp, member in (("body", "resources/QuadrupedBody.fmu"), ("controller", "resources/PhaseResetCPG.fmu")):
+        data = z.read(member)
+        line = next(ln for ln in out.splitlines() if ln.strip().startswith(comp + " "))
+        assert member in line and f"{len(data)} bytes" in line and hashlib.sha256(data).hexdigest() in line
+    assert "connections (12):" in out and "body.contact_3 -> controller.contact_3" in out
+    assert "base step 0.0001 s (OSP annotation)" in out
+    assert "controller: 'trot' (resources/controller.ssv)" in out and "body: 'trot' (resources/body.ssv)" in out
+    assert "T_st = 0.3 (Real, s)" in out and "f = 2.6 (Real, Hz)" in out
+    assert cosim_main(["inspect", str(ssp), "--contract", "quadruped-controller"]) == 2
+    assert "is an SSP file" in capsys.readouterr().err
+
+
+def test_damaged_ssp_files_are_named_by_validate_inspect_and_run(exported, tmp_path, capsys):
+    notzip = tmp_path / "notzip.ssp"
+    notzip.write_text("not a zip")
+    data = bytearray((exported / "trot.ssp").read_bytes())
+    z = zipfile.ZipFile(exported / "trot.ssp")
+    info = z.getinfo("resources/QuadrupedBody.fmu")
+    at = info.header_offset + 30 + len(info.filename) + 1000  # inside the body FMU's stored bytes
+    data[at:at + 64] = bytes(64)
+    damaged = tmp_path / "damaged.ssp"
+    damaged.write_bytes(bytes(data))
+    for f, wanted in ((notzip, "not an SSP archive"), (damaged, "damaged archive: resources/QuadrupedBody.fmu")):
+        for args in (["validate", str(f)], ["inspect", str(f)], ["run", str(f), "--out", str(tmp_path / "o")]):
+            assert cosim_main(args) == 2, args
+            err = capsys.readouterr().err
+            assert str(f) in err and wanted in err and "Traceback" not in err, (args, err)
+    assert not (tmp_path / "o").exists()
