@@ -90,12 +90,13 @@ def _value_xml(v, value) -> str:
     raise SspError(f"parameter {v.name}: type {t} is not supported in the SSV")
 
 
-def _ssv(name: str, variables, parameters) -> str:
+def _ssv(unit: str, name: str, variables, parameters) -> str:
+    """The unit's parameter values as an SSV 1.0 ParameterSet called ``name``."""
     rows = []
     for pname, value in sorted(parameters.items()):
         v = variables.get(pname)
         if v is None:
-            raise SspError(f"parameter {name}.{pname}: the FMU has no such variable")
+            raise SspError(f"parameter {unit}.{pname}: the FMU has no such variable")
         rows.append(f"<ssv:Parameter name={quoteattr(pname)}>{_value_xml(v, value)}</ssv:Parameter>")
     return ("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
             f"<ssv:ParameterSet xmlns:ssv=\"{NS['ssv']}\" xmlns:ssc=\"{NS['ssc']}\" version=\"1.0\" "
@@ -143,7 +144,8 @@ def export_ssp(cfg, dest: Path, description: str = "") -> Path:
         binding = ""
         if u.parameters:
             ssv = f"resources/{u.name}.ssv"
-            members[ssv] = _ssv(cfg.study, variables[u.name], u.parameters).encode("utf-8")
+            # one name for the run's parameterisation, whichever component it parameterises (module docstring)
+            members[ssv] = _ssv(u.name, cfg.study, variables[u.name], u.parameters).encode("utf-8")
             binding = (f"<ssd:ParameterBindings><ssd:ParameterBinding{_attr(type=SSV_TYPE, source=ssv)}/>"
                        f"</ssd:ParameterBindings>")
         comps.append(f"<ssd:Component{_attr(name=u.name, type=FMU_TYPE, source=src)}>"

@@ -234,3 +234,22 @@ def test_damaged_ssp_files_are_named_by_validate_inspect_and_run(exported, tmp_p
             err = capsys.readouterr().err
             assert str(f) in err and wanted in err and "Traceback" not in err, (args, err)
     assert not (tmp_path / "o").exists()
+
+
+def test_without_our_annotation_the_step_is_libcosims(exported, tmp_path):
+    """Another tool's SSP file (no org.quadruped-cosim.run annotation): the OSP base step, else the
+    FMUs' DefaultExperiment; the SSD's order, Gauss-Seidel."""
+    import re
+    from quadruped.ssp import ssp_run_config
+    ssd = zipfile.ZipFile(exported / "trot.ssp").read("SystemStructure.ssd")
+    ours = re.search(rb'<ssc:Annotation type="org.quadruped-cosim.run">.*?</ssc:Annotation>', ssd).group(0)
+    plain = edited(exported / "trot.ssp", tmp_path / "plain.ssp", {"SystemStructure.ssd": [(ours, b"")]})
+    cfg = ssp_run_config(plain, tmp_path / "x1")
+    assert (cfg.step_size_s, cfg.steps, cfg.scheme, cfg.order) == (H, 60000, "gauss-seidel", ("body", "controller"))
+    coarse = edited(plain, tmp_path / "coarse.ssp", {"SystemStructure.ssd": [(b'baseStepSize="0.0001"',
+                                                                              b'baseStepSize="0.0002"')]})
+    assert ssp_run_config(coarse, tmp_path / "x2").step_size_s == 2e-4
+    bare = edited(plain, tmp_path / "bare.ssp", {"SystemStructure.ssd": [(
+        b'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm><osp:FixedStepAlgorithm '
+        b'baseStepSize="0.0001"/></osp:Algorithm></ssc:Annotation></ssd:Annotations>', b"")]})
+    assert ssp_run_config(bare, tmp_path / "x3").step_size_s == H  # the body FMU's DefaultExperiment stepSize
