@@ -223,6 +223,11 @@ def cmd_export_ssp(a) -> int:
         path = export_ssp(planned.config, Path(a.output), study.data["study"].get("description", ""))
     except SspError as e:
         raise CliError(f"export-ssp: {e}") from None
+    if planned.config.scheme != "jacobi":  # docs/interop.md: libcosim and Ecos step every unit Jacobi-style
+        print(f"cosim: note: {path} steps {planned.config.scheme} in `cosim run`; libcosim and Ecos step Jacobi "
+              f"(every unit from the outputs of t_n), so their runs differ from ours by the 0.1 ms delay; set "
+              f"scheme = \"jacobi\" in the study for the same numbers in every engine (docs/interop.md)",
+              file=sys.stderr)
     print(path)
     return EXIT_OK
 

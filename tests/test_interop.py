@@ -161,6 +161,17 @@ def test_our_jacobi_run_walks_and_its_counters_start_at_zero(trot, trot_case):
     assert all(len(v) >= 2 for v in lands.values()), lands  # a 1 s trot: every foot lands at least twice
 
 
+def test_our_events_under_jacobi_are_the_counters_landings(trot, trot_case):
+    """events.parquet of the Jacobi run: one row per counter step, on that step, with that limb (the
+    recorder reads the counters after every step; issue 20's Jacobi bug lost the first landing and
+    shifted every label)."""
+    d = trot[0]
+    ev = pd.read_parquet(d / "ours" / "events.parquet")
+    got = {limb: sorted(int(s) for s in ev.loc[ev["limb"] == limb, "step"]) for limb in (1, 2, 3, 4)}
+    assert got == {k: list(v) for k, v in trot_case.ref_landings.items()}, (got, trot_case.ref_landings)
+    assert (ev["step"] - ev["touchdown_step"] == 1).all()  # Jacobi: each reported one step after touchdown
+
+
 @pytest.mark.parametrize("engine", ENGINES)
 def test_the_trot_ssp_runs_as_it_is_and_lands_where_we_do(trot_case, engine):
     rec = measured(trot_case, engine)
