@@ -22,6 +22,9 @@ CONTACTS = [f"contact_{i}" for i in LIMBS]
 PHASES = [f"phase_{i}" for i in LIMBS]
 COUNTERS = [f"landings_{i}" for i in LIMBS]
 LAND_PHASES = [f"phi_land_{i}" for i in LIMBS]
+#: the body's 15 coordinates in its own order (body_exudyn.model): what the motion table holds
+MOTION_COORDINATES = ("x_1", "x_2", "x_3", "euler_3", "euler_1", "euler_2", "theta_w") + \
+    tuple(f"theta_{i}_{j}" for i in LIMBS for j in (1, 2))
 DIAGNOSTICS = ("euler_1", "euler_2", "theta_w", "x_1", "v_x", "hip_1_z", "hip_2_z", "hip_3_z", "hip_4_z")
 
 
@@ -279,3 +282,49 @@ class Odometry(Observer):
     def columns(self) -> dict:
         d = self._x1 - self._x0
         return {"distance_m": d, "mean_speed_m_s": d / self._t if self._t > 0 else float("nan")}
+
+
+class MotionRecorder(Observer):
+    """The body's motion for the animation (quadruped.animation): its 15 coordinates and four contact
+    flags every ``every_steps`` steps (default 20: 2 ms at h = 0.1 ms, 50 frames per simulated
+    second after thinning, 200 samples a stride). The table ``motion``: t, then the coordinates by
+    the body's names (x_1 ... theta_4_2) and contact_1..4."""
+
+    def __init__(self, body: str = "body", every_steps: int = 20):
+        self.body = body
+        self.period = int(every_steps)
+        if self.period < 1:
+            raise ValueError(f"every_steps must be >= 1, got {every_steps!r}")
+        self._names, self._contact_names = list(MOTION_COORDINATES), list(CONTACTS)
+        self._rows: list[np.ndarray] = []
+
+    def on_start(self, view: RunView) -> None:
+        variables = view.variables(self.body)
+        missing = [n for n in self._names + self._contact_names if n not in variables]
+        if missing:
+            raise StepFailed(self.body, "setup", f"no variable {', '.join(repr(m) for m in missing)} to record the "
+                                                 f"motion (record.motion needs the quadruped body's outputs)")
+        self._qget, self._q = view.getter(self.body, self._names)
+        self._cget, self._c = view.getter(self.body, self._contact_names)
+        self.on_period(view)
+
+    def on_period(self, view: RunView) -> None:
+        self._qget()
+        self._cget()
+        k = first_nonfinite(self._q)
+        if k >= 0:
+            raise StepFailed(self.body, "nan", f"output '{self._names[k]}' = {self._q[k]!r} at t = "
+                                               f"{view.time:.4f} s (recorded as motion)")
+        row = np.empty(1 + len(self._names) + 4)
+        row[0] = view.n * view.h
+        row[1:1 + len(self._names)] = self._q
+        row[1 + len(self._names):] = self._c
+        self._rows.append(row)
+
+    def tables(self) -> dict:
+        import pandas as pd
+        data = np.array(self._rows) if self._rows else np.zeros((0, 1 + len(self._names) + 4))
+        df = pd.DataFrame(data, columns=["t"] + self._names + self._contact_names)
+        for c in self._contact_names:
+            df[c] = df[c].astype(np.int8)
+        return {"motion": df}
