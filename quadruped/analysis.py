@@ -79,20 +79,69 @@ def stride_table(events: pd.DataFrame) -> pd.DataFrame:
     return ev
 
 
+#: Left and right limbs of a pair are in antiphase when the left one's touchdowns and its lift-offs
+#: each lie half a stride after the right one's within 5 % of the stride (0.1 π rad): the tolerance
+#: of Hildebrand's symmetrical gaits (footfalls of a pair "evenly spaced in time", 50 ± 5 % of the
+#: cycle). The paper's walk, trot and pace are all symmetrical gaits with Δ12 = Δ34 = π (Eq. 9,
+#: Sec. II B 3); a state whose pairs are not in antiphase in touchdown and lift-off (a body leaning
+#: on one side, one side's stances twice the other's) is none of them, whatever its Δ13.
+ANTIPHASE_TOL_RAD = 0.1 * math.pi
+#: The gait label of a settled state whose left-right pairs are not in antiphase.
+ASYMMETRIC = "asymmetric"
+
+
+def pair_lags(delta_lr: float, beta_right: float, beta_left: float) -> tuple[float, float]:
+    """The touchdown and lift-off phase lags (rad, [0, 2π)) of a left limb after its right partner: the
+    touchdown lag is Δ_lr (Δ12 or Δ34, Eq. 5), the lift-off lag Δ_lr + 2π (β_left − β_right)."""
+    return float(np.mod(delta_lr, TWO_PI)), float(np.mod(delta_lr + TWO_PI * (beta_left - beta_right), TWO_PI))
+
+
+def in_antiphase(delta_lr: float, beta_right: float, beta_left: float, tol: float = ANTIPHASE_TOL_RAD) -> bool:
+    """Whether a left-right pair is in antiphase in touchdown and in lift-off (ANTIPHASE_TOL_RAD)."""
+    if not all(np.isfinite([delta_lr, beta_right, beta_left])):
+        return False
+    return all(abs(float(circ_diff(lag, math.pi))) <= tol for lag in pair_lags(delta_lr, beta_right, beta_left))
+
+
 def gait_summary(events: pd.DataFrame, n_strides: int = 10, tol: float = 0.05, skip_s: float = 0.0,
                  windows: dict | None = None) -> pd.DataFrame:
-    """One row per run: converged Δ13, gait label, duty factor and stride frequency (last strides)."""
+    """One row per run over its last ``n_strides`` strides: the settled Δ13 and its spread, the gait,
+    Δ12 and Δ34 (circular means at the right hindlimb's landings), each leg's measured duty factor
+    (its stance share of the stride, from the contact flags), whether both left-right pairs are in
+    antiphase (in_antiphase), the body's roll (mean and extremes of euler_1 at those landings, deg)
+    and the stride frequency.
+
+    The gait is 'unsettled' until Δ13 settles (convergence), ASYMMETRIC when it settled but a pair is
+    not in antiphase, else the label of its Δ13 window (gait_label)."""
     rows = []
     groups = events.groupby("run_id") if "run_id" in events.columns else [("", events)]
     for rid, ev in groups:
         ev = ev[ev["t"] >= skip_s]
-        d = delta13_series(ev)["delta_13"].to_numpy()
+        series = delta13_series(ev)
+        d = series["delta_13"].to_numpy()
         c = convergence(d, n_strides, tol)
         st = stride_table(ev)
         tail = st[st["t"] >= st["t"].max() - n_strides * 0.4] if len(st) else st
+        recent = series.iloc[-n_strides:] if len(series) else series
+        d12 = circ_mean(recent["delta_12"]) if "delta_12" in recent and len(recent) else float("nan")
+        d34 = circ_mean(recent["delta_34"]) if "delta_34" in recent and len(recent) else float("nan")
+        duty = {i: float(tail.loc[tail["limb"] == i, "duty_factor"].mean()) if len(tail) else float("nan")
+                for i in (1, 2, 3, 4)}
+        symmetric = in_antiphase(d12, duty[1], duty[2]) and in_antiphase(d34, duty[3], duty[4])
+        lim3 = ev[ev["limb"] == 3].iloc[-n_strides:]
+        roll = np.degrees(lim3["euler_1"].to_numpy(float)) if "euler_1" in lim3 and len(lim3) else np.array([np.nan])
+        if not c.converged:
+            gait = "unsettled"
+        elif not symmetric:
+            gait = ASYMMETRIC
+        else:
+            gait = gait_label(c.value, windows)
         rows.append({"run_id": rid, "delta_13": c.value, "spread": c.spread, "converged": c.converged,
-                     "gait": gait_label(c.value, windows) if c.converged else "unsettled",
-                     "landings_limb3": len(d),
+                     "gait": gait, "landings_limb3": len(d),
+                     "delta_12": d12, "delta_34": d34, "antiphase": bool(symmetric),
+                     **{f"duty_factor_{i}": duty[i] for i in (1, 2, 3, 4)},
+                     "roll_deg": float(np.mean(roll)), "roll_min_deg": float(np.min(roll)),
+                     "roll_max_deg": float(np.max(roll)),
                      "duty_factor": float(tail["duty_factor"].mean()) if len(tail) else float("nan"),
                      "stride_frequency_hz": float(tail["stride_frequency_hz"].mean()) if len(tail) else float("nan")})
     return pd.DataFrame(rows)

@@ -87,3 +87,28 @@ def test_landing_counters_are_seen_on_the_step_they_move():
     assert count_changes(np.array([1, 2, 6, 7], np.int32), prev) == 0b0101
     assert prev.tolist() == [1, 2, 6, 7]
     assert count_changes(np.array([1, 2, 6, 7], np.int32), prev) == 0  # not again
+
+
+def test_a_pair_is_in_antiphase_only_in_touchdown_and_lift_off():
+    assert analysis.in_antiphase(math.pi, 0.75, 0.75)
+    assert analysis.in_antiphase(math.pi - 0.3, 0.75, 0.75)           # inside 5 % of a stride (0.314 rad)
+    assert not analysis.in_antiphase(math.pi - 0.35, 0.75, 0.75)      # touchdowns too close
+    # touchdowns half a stride apart but the left stance far shorter: lift-offs are not (issue 23's pace)
+    assert not analysis.in_antiphase(3.01, 0.72, 0.40)
+    assert analysis.in_antiphase(math.pi, 0.75, 0.72)                  # 3 % of a stride apart in lift-off
+    assert not analysis.in_antiphase(float("nan"), 0.75, 0.75)
+
+
+def test_a_settled_lopsided_state_is_no_gait():
+    """Δ13 settled at 0.25 rad (a pace's window) with the left legs' stances half the right legs':
+    classed asymmetric, with the duty factors, Δ12 and Δ34 that show it."""
+    ev = synthetic_events([0.25] * 14, period=0.4, beta=0.72)
+    left = ev["limb"].isin([2, 4])
+    ev.loc[left, "t_prev_liftoff"] = ev.loc[left, "t_prev_land"] + 0.4 * 0.40
+    ev["euler_1"] = math.radians(9.4)
+    s = analysis.gait_summary(ev).iloc[0]
+    assert s["converged"] and s["gait"] == analysis.ASYMMETRIC and not s["antiphase"]
+    assert s["duty_factor_1"] == pytest.approx(0.72) and s["duty_factor_2"] == pytest.approx(0.40)
+    assert s["delta_12"] == pytest.approx(math.pi) and s["roll_deg"] == pytest.approx(9.4)
+    sym = analysis.gait_summary(synthetic_events([0.25] * 14, period=0.4, beta=0.72)).iloc[0]
+    assert sym["gait"] == "pace" and sym["antiphase"]

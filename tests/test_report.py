@@ -246,7 +246,7 @@ def test_index_lists_a_broken_study_folder_and_reports_the_others(trot, tmp_path
     shutil.copytree(trot, root / "trot")
     (root / "broken").mkdir()
     (root / "broken" / "manifest.json").write_text("{ not json")
-    assert main(["report", str(root)]) == 0
+    assert main(["report", str(root)]) == 3  # written, but one study has no report
     index = (root / "index.html").read_text()
     err = capsys.readouterr().err
     assert "broken" in err and "no report" in err
