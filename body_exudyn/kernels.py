@@ -1,14 +1,20 @@
-"""Compiled (numba) kernels of the body unit.
+"""Compiled (numba) kernels of the body: kinematics, the tip contact and the end of a step.
 
-One function, :func:`joint_forces`, is called by Exudyn's
-``ObjectKinematicTree.forceUserFunction`` at *every* RK4 stage. It returns the
-generalized force vector of all 15 tree coordinates:
+Both bodies use them: ``body_exudyn`` (Exudyn's ObjectKinematicTree, RK44) and ``body_numba``
+(the compiled twin of the same tree). What they compute:
 
-* limb PD torques, Eq. (4):       u_ij = -kappa_ij (theta_ij - theta*_ij) - sigma_ij dtheta_ij
-* passive waist, Eqs. (A6), (8):   u_w  = -kappa_w theta_w - sigma_w dtheta_w
-* ground reaction, Eqs. (A8), (A9): lambda_i = -K_TL (r_i - r*_i) - D_TL rdot_i while r_i3 <= 0,
-  mapped to generalized forces by J_i^T lambda_i (J_i = d r_i / d q, the tip Jacobian;
-  this is the minimal-coordinate form of Eq. A9).
+* the limb PD of Eq. (4) and the passive waist of Eqs. (A6), (8) in Exudyn's arithmetic,
+  :func:`pd_force`: f_PD = P (u_o - q) + D (v_o - q_t) with P = kappa (legs) / kappa_w (waist),
+  u_o = theta* (targets), D = sigma / sigma_w, v_o = 0. In the Exudyn body these are the tree's
+  built-in jointPControlVector, jointPositionOffsetVector, jointDControlVector,
+  jointVelocityOffsetVector (exact at every RK stage); the twin evaluates this function;
+* the ground reaction of Eqs. (A8), (A9), :func:`contact_generalized_force`: lambda_i =
+  -K_TL (r_i - r*_i) - D_TL rdot_i while r_i3 <= 0, mapped to generalized forces by J_i^T lambda_i
+  (J_i = d r_i / d q, the tip Jacobian; the minimal-coordinate form of Eq. A9), with the anchor
+  rule of :func:`contact_forces`. Contact mode "stage": at every RK stage (Exudyn: the force user
+  function); mode "step": once per step at the step's start state, held over the step
+  (Exudyn: the tree's jointForceVector);
+* the end of a step, :func:`end_of_step_v`: anchors released, outputs, checks.
 
 The kinematics below reproduce Exudyn's KinematicTree convention for a tree
 with identity joint transformations: the frame of joint k is its parent's frame
@@ -17,18 +23,22 @@ translated by ``offset[k]`` (in parent coordinates), then moved by the joint
 positions are checked against Exudyn's own link outputs in
 tests/test_body_kinematics.py to 1e-12.
 
-Layout of the packed arrays (built in model.py):
+Layout of the packed arrays (built in tree.py):
 
 ``I`` (int64):   [0:15) joint type (0,1,2 prismatic x,y,z; 3,4,5 revolute x,y,z),
                  [15:30) parent (-1 = base), [30:34) tip link, [34:38) hip link
 ``G`` (float64): [0:45) joint offsets (15x3), [45:57) tip local positions (4x3),
                  [57:60) base offset
 ``S`` (float64): state/parameters changed between steps, see ``S_*`` offsets.
+``W`` (float64): work array, see :func:`work_views` (and :func:`work_views_at`, the same layout
+                 from an address, without numba's reshape cost).
 """
 from __future__ import annotations
 
-import numpy as np
 import numba
+import numpy as np
+
+from cosim.ccall import as_voidptr
 
 NQ = 15
 NTIP = 4
@@ -43,7 +53,8 @@ S_ANCHOR = 51       # 4x3 anchors r*_i
 S_ASET = 63         # 4 flags: anchor set (1.0) or not (0.0)
 S_CONTACT_ON = 67   # 1.0: contact model active
 S_FALL = 68         # fall_height (m)
-S_LEN = 69
+S_MODE = 69         # contact mode: 0 stage, 1 step (params.CONTACT_MODES)
+S_LEN = 70
 
 # offsets in the output array Y (end_of_step fills it; unit.py names each slot)
 Y_Q = 0             # 15 coordinates q
@@ -217,41 +228,72 @@ def work_views(W):
             W[261:261 + NTIP * 3 * NQ].reshape((NTIP, 3, NQ)))
 
 
-@numba.njit(cache=True)
-def joint_forces(q, qt, I, G, S, W, out):
-    """Generalized force on all 15 coordinates at one RK stage (Eqs. 4, A6, A8, A9).
+@numba.njit(cache=True, inline="always")
+def _f64_at(addr, off, shape):
+    return numba.carray(as_voidptr(addr + 8 * off), shape, np.float64)
 
-    W is a float64 work array (see model.py: work layout)."""
-    Rs, os_, axes, pos, vel, lam, J = work_views(W)
-    # Eq. (4) / Eq. (A6): PD about the targets (root gains are 0, waist target 0)
+
+@numba.njit(cache=True, inline="always")
+def work_views_at(aW):
+    """:func:`work_views` of a work array given by its address (numba's reshape costs ~80 ns a
+    view; carray at an address costs nothing): Rs, os_, axes, pos, vel, lam, J."""
+    return (_f64_at(aW, 0, (NQ, 3, 3)), _f64_at(aW, 135, (NQ, 3)), _f64_at(aW, 180, (NQ, 3)),
+            _f64_at(aW, 225, (NTIP, 3)), _f64_at(aW, 237, (NTIP, 3)), _f64_at(aW, 249, (NTIP, 3)),
+            _f64_at(aW, 261, (NTIP, 3, NQ)))
+
+
+@numba.njit(cache=True, inline="always")
+def pd_force(q, qt, S, k):
+    """Eq. (4) (limbs) / Eq. (A6) (waist) on coordinate k in Exudyn's arithmetic and order
+    (CObjectKinematicTree: f_PD = P (u_o - q) + D (v_o - q_t), v_o = 0): the two terms, to be
+    subtracted from the left-hand side one after the other as Exudyn does. Root gains are 0."""
+    return S[S_KP + k] * (S[S_QREF + k] - q[k]), S[S_KD + k] * (0.0 - qt[k])
+
+
+@numba.njit(cache=True)
+def contact_generalized_force(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, out, have_frames):
+    """Eqs. (A8), (A9) at one evaluation (q, q_t): out = sum_i J_i^T lambda_i, the anchor rule of
+    :func:`contact_forces` applied at this evaluation. Returns 1 if some lambda_i != 0, else 0
+    (then out is all zero). ``have_frames``: Rs, os_, axes already hold frames(q) (the twin
+    computes them for its dynamics); else they are computed here. Contact off: out = 0."""
     for k in range(NQ):
-        out[k] = -S[S_KP + k] * (q[k] - S[S_QREF + k]) - S[S_KD + k] * qt[k]
-    if S[S_CONTACT_ON] > 0.5:
+        out[k] = 0.0
+    if S[S_CONTACT_ON] <= 0.5:
+        return 0
+    if not have_frames:
         frames(q, I, G, Rs, os_, axes)
-        for i in range(NTIP):
-            tip_position(I, G, Rs, os_, pos, i)
-            # a tip above the ground has no force: its Jacobian and velocity are not needed
-            # (contact_forces reads vel[i] only at z <= 0; J_i^T lambda_i only for lambda_i != 0)
-            if pos[i, 2] <= 0.0:
-                tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
-        contact_forces(pos, vel, S, True, lam)
-        # Eq. (A9) in minimal coordinates: Q += J^T lambda
-        for i in range(NTIP):
-            if lam[i, 0] != 0.0 or lam[i, 1] != 0.0 or lam[i, 2] != 0.0:
-                for k in range(NQ):
-                    out[k] += J[i, 0, k] * lam[i, 0] + J[i, 1, k] * lam[i, 1] + J[i, 2, k] * lam[i, 2]
-    return out
+    for i in range(NTIP):
+        tip_position(I, G, Rs, os_, pos, i)
+        # a tip above the ground has no force: its Jacobian and velocity are not needed
+        # (contact_forces reads vel[i] only at z <= 0; J_i^T lambda_i only for lambda_i != 0)
+        if pos[i, 2] <= 0.0:
+            tip_jacobian_velocity(qt, I, os_, axes, pos, vel, J, i)
+    contact_forces(pos, vel, S, True, lam)
+    any_force = 0
+    # Eq. (A9) in minimal coordinates: Q = J^T lambda
+    for i in range(NTIP):
+        if lam[i, 0] != 0.0 or lam[i, 1] != 0.0 or lam[i, 2] != 0.0:
+            any_force = 1
+            for k in range(NQ):
+                out[k] += J[i, 0, k] * lam[i, 0] + J[i, 1, k] * lam[i, 1] + J[i, 2, k] * lam[i, 2]
+    return any_force
+
+
+@numba.njit(cache=True)
+def contact_generalized_force_w(q, qt, I, G, S, W, out):
+    """:func:`contact_generalized_force` on a work array W (tests, diagnostics)."""
+    Rs, os_, axes, pos, vel, lam, J = work_views(W)
+    return contact_generalized_force(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, out, False)
 
 
 W_LEN = 261 + NTIP * 3 * NQ
 
 
 @numba.njit(cache=True)
-def end_of_step(q, qt, I, G, S, W, Y, C):
-    """After a completed step: clear anchors of tips above ground and fill the flat
-    output array Y (see model.py Y_* layout).  Returns 0 if fine, 1 NaN, 2 fall (lowest hip / front COM / waist below
-    fall_height, contact on), 3 diverged (finite blow-up)."""
-    Rs, os_, axes, pos, vel, lam, J = work_views(W)
+def end_of_step_v(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, Y, C):
+    """After a completed step: release the anchors of tips above ground and fill the flat
+    output array Y (Y_* layout) and the contact flags C. Returns 0 if fine, 1 NaN, 2 fall (lowest
+    hip / front COM / waist below fall_height, contact on), 3 diverged (finite blow-up)."""
     status = 0
     for k in range(NQ):
         if not (np.isfinite(q[k]) and np.isfinite(qt[k])):
@@ -291,6 +333,13 @@ def end_of_step(q, qt, I, G, S, W, Y, C):
     if S[S_CONTACT_ON] > 0.5 and lowest_point(Y) < S[S_FALL]:
         return 2
     return 0
+
+
+@numba.njit(cache=True)
+def end_of_step(q, qt, I, G, S, W, Y, C):
+    """:func:`end_of_step_v` on a work array W."""
+    Rs, os_, axes, pos, vel, lam, J = work_views(W)
+    return end_of_step_v(q, qt, I, G, S, Rs, os_, axes, pos, vel, lam, J, Y, C)
 
 
 @numba.njit(cache=True)

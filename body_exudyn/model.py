@@ -22,7 +22,6 @@ euler_3 = yaw (about z); the rotation sequence is yaw, then roll, then pitch.
 """
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
@@ -41,137 +40,26 @@ from . import boundary  # noqa: E402
 from . import kernels as K  # noqa: E402
 from .params import BodyParams  # noqa: E402
 
-NQ = 15
-IDX_WAIST = 6
-LIMB_JOINT = {(1, 1): 7, (1, 2): 8, (2, 1): 9, (2, 2): 10,
-              (3, 1): 11, (3, 2): 12, (4, 1): 13, (4, 2): 14}
-TIP_LINK = (8, 10, 12, 14)
-HIP_LINK = (7, 9, 11, 13)
-
-
-def _box_inertia(m, a, b, c):
-    return np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
-
-
-def _cyl_inertia(m, r, l):
-    """Solid cylinder along the link's z axis."""
-    t = m * (3 * r * r + l * l) / 12
-    return np.diag([t, t, m * r * r / 2])
-
-
-class TreeData:
-    """Geometry of the tree as numpy arrays (for Exudyn and for the numba kernels)."""
-
-    def __init__(self, p: BodyParams):
-        L, Wd = p.body_length, p.body_width
-        jt = [0, 1, 2, 5, 3, 4, 3] + [4] * 8
-        parent = [-1, 0, 1, 2, 3, 4, 5, 5, 7, 5, 9, 6, 11, 6, 13]
-        off = np.zeros((NQ, 3))
-        com = np.zeros((NQ, 3))
-        mass = np.zeros(NQ)
-        inertia = np.zeros((NQ, 3, 3))
-        # front body: link 5, origin at its COM
-        mass[5] = p.m_body
-        inertia[5] = _box_inertia(p.m_body, L, Wd, p.body_height)
-        # waist joint on the body axis at the rear face of the front body (Sec. II A, Fig. 1)
-        off[6] = (-L / 2, 0.0, p.waist_z)
-        mass[6] = p.m_body
-        com[6] = (-L / 2, 0.0, -p.waist_z)          # rear-body COM, 5 cm behind the waist
-        inertia[6] = _box_inertia(p.m_body, L, Wd, p.body_height)
-        # hips at the outer corners: front corners of the front body, rear corners of the rear body
-        hips = {1: (L / 2, -Wd / 2, p.hip_z), 2: (L / 2, Wd / 2, p.hip_z),
-                3: (-L, -Wd / 2, p.hip_z - p.waist_z), 4: (-L, Wd / 2, p.hip_z - p.waist_z)}
-        for i in (1, 2, 3, 4):
-            ku, kl = LIMB_JOINT[(i, 1)], LIMB_JOINT[(i, 2)]
-            off[ku] = hips[i]
-            off[kl] = (0.0, 0.0, -p.l_upper)
-            mass[ku], mass[kl] = p.m_upper, p.m_lower
-            com[ku] = (0.0, 0.0, -p.l_upper / 2)
-            com[kl] = (0.0, 0.0, -p.l_lower / 2)
-            inertia[ku] = _cyl_inertia(p.m_upper, p.link_radius, p.l_upper)
-            inertia[kl] = _cyl_inertia(p.m_lower, p.link_radius, p.l_lower)
-        self.jt = np.array(jt, dtype=np.int64)
-        self.parent = np.array(parent, dtype=np.int64)
-        self.off, self.com, self.mass, self.inertia = off, com, mass, inertia
-        # the two halves that the waist joint separates (bodies with their legs)
-        self.front_links = [5] + [LIMB_JOINT[(i, j)] for i in (1, 2) for j in (1, 2)]
-        self.rear_links = [6] + [LIMB_JOINT[(i, j)] for i in (3, 4) for j in (1, 2)]
-        self.tip_local = np.array([[0.0, 0.0, -p.l_lower]] * 4)
-        self.I = np.concatenate([self.jt, self.parent, np.array(TIP_LINK), np.array(HIP_LINK)]).astype(np.int64)
-        self.G = np.zeros(K.G_LEN)
-        self.G[K.G_OFF:K.G_OFF + 45] = off.ravel()
-        self.G[K.G_TIP:K.G_TIP + 12] = self.tip_local.ravel()
-        self.gvec = np.array([0.0, 0.0, -p.gravity])
-        self.total_mass = float(mass.sum())
-
-    # ---- mass properties -------------------------------------------------
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) from the kinetic energy T = 1/2 qt^T M qt (polarization), gravity/springs off."""
-        W = np.zeros(K.W_LEN)
-        S0 = np.zeros(K.S_LEN)
-        g0 = np.zeros(3)
-        T = lambda v: K.energy(q, v, self.I, self.G, self.com, self.mass, self.inertia, g0, S0, W)  # noqa: E731
-        M = np.zeros((NQ, NQ))
-        e = np.eye(NQ)
-        Tii = [T(e[i]) for i in range(NQ)]
-        for i in range(NQ):
-            M[i, i] = 2 * Tii[i]
-            for j in range(i):
-                M[i, j] = M[j, i] = T(e[i] + e[j]) - Tii[i] - Tii[j]
-        return M
-
-    def waist_inertias(self, q: np.ndarray) -> dict:
-        """Roll inertias of the two halves (legs locked at q) about the waist axis.
-
-        kappa0 = 1 / (M_sub^-1)_ww, M_sub = M(q) restricted to the 6 root coordinates and the
-        waist (legs locked): the exact effective inertia of the free-free waist roll mode, so that
-        with kappa_w = kappa0 (2 pi f)^2 (Eq. 8) the two-body roll mode has natural frequency f.
-        I_red = I_f I_r / (I_f + I_r) (inertias about the waist axis) is reported for comparison;
-        the two differ because the half COMs lie off the axis (roll couples with sideways motion)."""
-        M = self.mass_matrix(q)
-        sub = list(range(7))
-        Ms = M[np.ix_(sub, sub)]
-        kappa0 = 1.0 / np.linalg.inv(Ms)[IDX_WAIST, IDX_WAIST]
-        # inertia of each half about the waist axis line, from link KE with unit roll rates
-        I_r = M[IDX_WAIST, IDX_WAIST]   # rear half rotating about the waist axis, front fixed
-        # front half: rotate the front half about the same axis line with the rear half fixed:
-        # coordinates: roll rate 1 about x through the waist point => root velocity + roll, waist -1
-        Wk = np.zeros(K.W_LEN)
-        Rs, os_, ax = K.work_views(Wk)[:3]
-        K.frames(q, self.I, self.G, Rs, os_, ax)
-        w_pt = os_[IDX_WAIST]
-        c = os_[5]
-        v = np.zeros(NQ)
-        # omega = e_x (at q = 0: roll coordinate 4 is about world x); v_com = e_x x (c - w_pt)
-        v[4] = 1.0
-        v[0:3] = np.cross([1.0, 0, 0], c - w_pt)
-        v[IDX_WAIST] = -1.0
-        I_f = float(v @ M @ v)
-        # Each half rocking on its feet: roll inertia about the ground line under the body axis
-        # (world x axis at y = 0, z = 0), I = sum over links of I_xx,com + m (y^2 + z^2).
-        halves = {"front": self.front_links, "rear": self.rear_links}
-        I_g = {}
-        for h, links in halves.items():
-            tot = 0.0
-            for k in links:
-                c = os_[k] + Rs[k] @ self.com[k]
-                Iw = Rs[k] @ self.inertia[k] @ Rs[k].T
-                tot += Iw[0, 0] + self.mass[k] * (c[1] ** 2 + c[2] ** 2)
-            I_g[h] = tot
-        return {"kappa0": float(kappa0), "I_front_axis": I_f, "I_rear_axis": float(I_r),
-                "I_red": I_f * I_r / (I_f + I_r), "I_front_ground": I_g["front"], "I_rear_ground": I_g["rear"],
-                "kappa0_ground": I_g["front"] * I_g["rear"] / (I_g["front"] + I_g["rear"])}
+from .tree import HIP_LINK, IDX_WAIST, LIMB_JOINT, NQ, TIP_LINK, TreeData  # noqa: E402,F401
 
 
 class ExudynModel:
     """Builds the mbs and the explicit RK4 solver; one call of :meth:`step` advances one step.
 
+    The PD of Eq. (4) and the waist of Eqs. (A6), (8) are the tree's built-in control,
+    f_PD = P (u_o - q) + D (v_o - q_t) (Exudyn's CObjectKinematicTree), exact at every RK stage:
+    P = jointPControlVector (kappa_ij, kappa_w), D = jointDControlVector (sigma_ij, sigma_w),
+    u_o = jointPositionOffsetVector (the targets theta*_ij, set once per step), v_o =
+    jointVelocityOffsetVector = 0. The contact (Eqs. A8, A9): ``hold`` False (contact mode
+    "stage") a force user function at every RK stage; ``hold`` True ("step") the tree's
+    jointForceVector, set once per step (:meth:`set_vector`).
+
     ``B`` and ``I`` are the packed buffers of body_exudyn.boundary (q, q̇, F, S, W, G; the tree's
-    integer layout): the force user function reads and writes only them."""
+    integer layout): the user function reads and writes only them."""
 
     def __init__(self, p: BodyParams, h: float, q0: np.ndarray, qt0: np.ndarray,
-                 B: np.ndarray, I: np.ndarray, td: TreeData, sensors: bool = False):
-        self.td, self.h = td, h
+                 B: np.ndarray, I: np.ndarray, td: TreeData, sensors: bool = False, hold: bool = False):
+        self.td, self.h, self.hold = td, h, hold
         v = boundary.views(B)
         self.B, self.I, self.S, self.W, self.F = B, I, v["S"], v["W"], v["F"]
         self.SC = exu.SystemContainer()      # keep the container alive as long as the mbs
@@ -183,7 +71,9 @@ class ExudynModel:
         jointTypes = [[exu.JointType.PrismaticX, exu.JointType.PrismaticY, exu.JointType.PrismaticZ,
                        exu.JointType.RevoluteX, exu.JointType.RevoluteY, exu.JointType.RevoluteZ][t]
                       for t in td.jt]
-        uf = boundary.make_force_function(B, I)  # Eqs. 4, A6, A8, A9 at every RK stage
+        S = self.S
+        # Eqs. (A8), (A9) at every RK stage ("stage"), or none: jointForceVector ("step")
+        uf = 0 if hold else boundary.make_contact_function(B, I)
         self._uf = uf
         self.oTree = mbs.AddObject(eii.ObjectKinematicTree(
             nodeNumber=nGeneric, gravity=list(td.gvec), baseOffset=[0.0, 0.0, 0.0],
@@ -193,6 +83,13 @@ class ExudynModel:
             linkInertiasCOM=exu.Matrix3DList([m for m in td.inertia]),
             linkCOMs=exu.Vector3DList([list(c) for c in td.com]),
             linkMasses=list(td.mass),
+            # Eq. (4) and Eq. (A6): all four vectors of length n (Exudyn reads P with the position
+            # offset and D with the velocity offset, without checking their lengths in the fast module)
+            jointPControlVector=[float(x) for x in S[K.S_KP:K.S_KP + NQ]],
+            jointDControlVector=[float(x) for x in S[K.S_KD:K.S_KD + NQ]],
+            jointPositionOffsetVector=[float(x) for x in S[K.S_QREF:K.S_QREF + NQ]],
+            jointVelocityOffsetVector=[0.0] * NQ,
+            jointForceVector=[0.0] * NQ,
             forceUserFunction=uf))
         self.nGeneric = nGeneric
         self.sensors = {}
@@ -225,6 +122,17 @@ class ExudynModel:
         sd = mbs.systemData
         self._get_q, self._get_qt = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t
         self._solve = self.solver.SolveSteps
+        self._sop = mbs.SetObjectParameter
+
+    def set_vector(self, name: str, values) -> None:
+        """One of the tree's vectors (a list of n floats), e.g. jointPositionOffsetVector; read by
+        Exudyn at every later RK stage, no re-assembly needed (it reads its parameters there)."""
+        self._sop(self.oTree, name, values)
+
+    def set_gains(self, S: np.ndarray) -> None:
+        """P and D of the built-in control from S (Eq. 4 gains, Eq. 8 waist), after a parameter change."""
+        self._sop(self.oTree, "jointPControlVector", [float(x) for x in S[K.S_KP:K.S_KP + NQ]])
+        self._sop(self.oTree, "jointDControlVector", [float(x) for x in S[K.S_KD:K.S_KD + NQ]])
 
     def step(self, n_next: int) -> None:
         """Advance to t = n_next * h (time from the integer step count, never accumulated)."""

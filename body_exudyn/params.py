@@ -9,6 +9,9 @@ from dataclasses import dataclass, field, fields
 
 LIMBS = (1, 2, 3, 4)          # 1 RF, 2 LF, 3 RH, 4 LH (docs/controller-contract.md)
 JOINTS = (1, 2)               # 1 hip pitch, 2 knee pitch
+#: contact_mode values (docs/body.md, Contact modes): "stage" evaluates Eq. (A8) at every RK stage;
+#: "step" once per step at the step's start state, held over the step (a zero-order hold of h)
+CONTACT_MODES = {"stage": 0, "step": 1}
 
 
 def joint_names(prefix: str) -> list[str]:
@@ -55,6 +58,7 @@ class BodyParams:
     D_TL_y: float = 300.0
     D_TL_z: float = 300.0
     contact_on: float = 1.0      # 1: ground contact active, 0: off (tests, benchmark)
+    contact_mode: float = 0.0    # CONTACT_MODES: 0 "stage" (every RK stage), 1 "step" (held over the step)
     fall_height: float = 0.02    # m, StepFailed('fall') if a hip or a body origin is below this
     # per-joint gains / initial angles: NaN = use kappa_leg / sigma_leg / IK posture
     joint: dict = field(default_factory=dict)
@@ -62,7 +66,7 @@ class BodyParams:
     FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
              "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
              "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind", "kappa0_mode",
-             "kappa0_set", "kappa0_scale")
+             "kappa0_set", "kappa0_scale", "contact_mode")
     TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "kappa_hip", "kappa_knee", "sigma_hip", "sigma_knee",
                "K_TL_x", "K_TL_y", "K_TL_z",
                "D_TL_x", "D_TL_y", "D_TL_z", "contact_on", "fall_height")
@@ -122,6 +126,9 @@ def check_value(name: str, value: float) -> str | None:
         return f"parameter 'kappa0_mode' must be 0 (free-free roll mode) or 1 (halves on their feet), got {v}"
     if name in ("knee_dir_fore", "knee_dir_hind") and v not in (1.0, -1.0):
         return f"parameter '{name}' must be +1 or -1, got {v}"
+    if name == "contact_mode" and v not in (0.0, 1.0):
+        return (f"parameter 'contact_mode' must be 0 / \"stage\" (contact at every RK stage) or 1 / \"step\" "
+                f"(contact once per step, held over the step), got {v}")
     if name == "contact_on" and v not in (0.0, 1.0):
         return f"parameter '{name}' must be 0 or 1, got {v}"
     return None

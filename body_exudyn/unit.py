@@ -1,419 +1,69 @@
-"""BodyUnit: the Exudyn quadruped body as a co-simulation unit (cosim.unit.Unit contract)."""
-from __future__ import annotations
+"""BodyUnit: the Exudyn quadruped body as a co-simulation unit (cosim.unit.Unit contract).
 
-import math
-from pathlib import Path
-from typing import Mapping
+The body of record: Exudyn's ObjectKinematicTree (minimal coordinates) stepped by its explicit
+RK44. Eq. (4) and Eqs. (A6), (8) are the tree's built-in P/D control; the contact of Eq. (A8) is a
+force user function at every RK stage (contact_mode "stage") or the tree's jointForceVector set
+once per step (contact_mode "step"); docs/body.md.
+"""
+from __future__ import annotations
 
 import numpy as np
 
-from cosim.unit import (Causality, StepFailed, Unit, UnitError, Variability, Variable,
-                        VarType)
+from cosim.unit import StepFailed, UnitError
 
 from . import boundary
-from . import kernels as K
-from .model import IDX_WAIST, LIMB_JOINT, NQ, ExudynModel, TreeData
-from .params import LIMBS, JOINTS, BodyParams, check_value
-
-R, B = VarType.REAL, VarType.BOOLEAN
-PAR, CALC, IN, OUT = (Causality.PARAMETER, Causality.CALCULATED_PARAMETER, Causality.INPUT,
-                      Causality.OUTPUT)
-FIX, TUN, CONT, DISC = Variability.FIXED, Variability.TUNABLE, Variability.CONTINUOUS, Variability.DISCRETE
-
-_PARAM_DOC = {
-    "m_body": ("kg", "mass of each of the front and rear bodies (Table I)"),
-    "body_length": ("m", "length of each body along x (Table I)"),
-    "body_width": ("m", "width of each body along y (Table I); hips at +-width/2"),
-    "body_height": ("m", "height of each body (box inertia only; our choice)"),
-    "m_upper": ("kg", "upper limb link mass (Table I)"),
-    "m_lower": ("kg", "lower limb link mass (Table I)"),
-    "l_upper": ("m", "upper limb link length (Table I)"),
-    "l_lower": ("m", "lower limb link length (Table I)"),
-    "link_radius": ("m", "link radius (solid-cylinder inertia)"),
-    "hip_z": ("m", "hip height above the body COM plane"),
-    "waist_z": ("m", "waist roll axis height above the body COM plane"),
-    "gravity": ("m/s2", "gravitational acceleration along -z"),
-    "hip_height0": ("m", "initial hip height above ground"),
-    "stance_depth0": ("m", "initial tip depth below the hip (IK standing posture)"),
-    "knee_dir_fore": ("1", "initial posture: +1 fore knees forward (theta2 > 0), -1 backward"),
-    "knee_dir_hind": ("1", "initial posture: +1 hind knees forward, -1 backward (CPG default)"),
-    "kappa0_mode": ("1", "roll mode whose natural frequency is f (Eq. 8): 0 free-free with legs locked, "
-                         "1 the two halves rocking on their feet (ground-line inertia)"),
-    "kappa0_set": ("kg.m2", "kappa0 of Eq. (8) given directly (e.g. held constant across body sizes); "
-                            "NaN: computed by kappa0_mode"),
-    "f": ("Hz", "waist natural frequency f, Eq. (8)"),
-    "zeta0": ("1", "waist damping ratio zeta0, Eq. (8)"),
-    "kappa_leg": ("N.m/rad", "shared limb P gain kappa, Eq. (4)"),
-    "sigma_leg": ("N.m.s/rad", "shared limb D gain sigma, Eq. (4)"),
-    "kappa_hip": ("N.m/rad", "P gain of the hips (joint 1), Eq. (4); NaN: kappa_leg"),
-    "kappa_knee": ("N.m/rad", "P gain of the knees (joint 2), Eq. (4); NaN: kappa_leg"),
-    "sigma_hip": ("N.m.s/rad", "D gain of the hips, Eq. (4); NaN: sigma_leg"),
-    "sigma_knee": ("N.m.s/rad", "D gain of the knees, Eq. (4); NaN: sigma_leg"),
-    "kappa0_scale": ("1", "kappa0 of Eq. (8) = kappa0_scale x (kappa0_set, or the kappa0_mode value)"),
-    "K_TL_x": ("N/m", "tip-ground stiffness, x, Eq. (A8)"),
-    "K_TL_y": ("N/m", "tip-ground stiffness, y, Eq. (A8)"),
-    "K_TL_z": ("N/m", "tip-ground stiffness, z, Eq. (A8)"),
-    "D_TL_x": ("N.s/m", "tip-ground damping, x, Eq. (A8)"),
-    "D_TL_y": ("N.s/m", "tip-ground damping, y, Eq. (A8)"),
-    "D_TL_z": ("N.s/m", "tip-ground damping, z, Eq. (A8)"),
-    "contact_on": ("1", "1: ground contact model active; 0: no ground"),
-    "fall_height": ("m", "step fails ('fall') if a hip, the front-body COM or the waist is lower"),
-}
+from .base import BodyUnitBase
+from .model import NQ, ExudynModel
 
 
-def _build_variables(p: BodyParams) -> dict[str, Variable]:
-    vs: list[tuple] = []   # (name, type, causality, variability, unit, start, description)
-    for name in BodyParams.FIXED + BodyParams.TUNABLE:
-        u, d = _PARAM_DOC[name]
-        vs.append((name, R, PAR, FIX if name in BodyParams.FIXED else TUN, u, getattr(p, name), d))
-    vs.append(("theta_w0", R, PAR, FIX, "rad", 0.0, "initial waist angle"))
-    for i in LIMBS:
-        for j in JOINTS:
-            vs.append((f"kappa_{i}_{j}", R, PAR, TUN, "N.m/rad", math.nan,
-                       f"P gain of joint {j} of limb {i}, Eq. (4); NaN: use kappa_leg"))
-            vs.append((f"sigma_{i}_{j}", R, PAR, TUN, "N.m.s/rad", math.nan,
-                       f"D gain of joint {j} of limb {i}, Eq. (4); NaN: use sigma_leg"))
-            vs.append((f"theta0_{i}_{j}", R, PAR, FIX, "rad", math.nan,
-                       f"initial angle of joint {j} of limb {i}; NaN: IK standing posture"))
-    vs.append(("kappa0", R, CALC, FIX, "kg.m2",
-               None, "kappa0 of Eq. (8) in use (kappa0_set, or kappa0_free / kappa0_ground by kappa0_mode)"))
-    vs.append(("kappa0_free", R, CALC, FIX, "kg.m2", None,
-               "effective inertia of the free-free waist roll mode, legs locked (kappa0_mode = 0)"))
-    vs.append(("kappa0_ground", R, CALC, FIX, "kg.m2", None,
-               "reduced roll inertia I_f I_r/(I_f + I_r) of the halves about the ground line under the body "
-               "axis (kappa0_mode = 1)"))
-    vs.append(("kappa_w", R, CALC, TUN, "N.m/rad", None, "waist stiffness kappa0 (2 pi f)^2, Eq. (8)"))
-    vs.append(("sigma_w", R, CALC, TUN, "N.m.s/rad", None, "waist damping 2 kappa0 zeta0 (2 pi f), Eq. (8)"))
-    vs.append(("total_mass", R, CALC, FIX, "kg", None, "total mass of the model"))
-    for i in LIMBS:
-        for j in JOINTS:
-            vs.append((f"theta_ref_{i}_{j}", R, IN, CONT, "rad", p.standing_angles(i)[j - 1],
-                       f"target angle theta*_{i}{j} of joint {j} of limb {i}, Eq. (4)"))
-    # outputs, in the order of the kernel's Y layout
-    out = [("x_1", "m", "front-body COM x (world)"), ("x_2", "m", "front-body COM y (world)"),
-           ("x_3", "m", "front-body COM z (world)"),
-           ("euler_3", "rad", "front-body yaw psi (first of the 3-1-2 Euler angles)"),
-           ("euler_1", "rad", "front-body roll phi (second, about the yawed x axis)"),
-           ("euler_2", "rad", "front-body pitch theta (third, about the body y axis)"),
-           ("theta_w", "rad", "waist roll angle (rear body relative to front, about body +x)")]
-    out += [(f"theta_{i}_{j}", "rad", f"angle of joint {j} of limb {i}") for i in LIMBS for j in JOINTS]
-    out += [("dx_1", "m/s", "front-body COM velocity x"), ("dx_2", "m/s", "front-body COM velocity y"),
-            ("dx_3", "m/s", "front-body COM velocity z"), ("deuler_3", "rad/s", "yaw rate"),
-            ("deuler_1", "rad/s", "roll-angle rate"), ("deuler_2", "rad/s", "pitch-angle rate"),
-            ("dtheta_w", "rad/s", "waist angular velocity")]
-    out += [(f"dtheta_{i}_{j}", "rad/s", f"angular velocity of joint {j} of limb {i}")
-            for i in LIMBS for j in JOINTS]
-    out += [(f"contact_flag_{i}", "1", "") for i in LIMBS]  # placeholder for Y[Y_CONTACT:+4] (float copy)
-    out += [(f"tip_{i}_{c}", "m", f"tip of limb {i}, world {c}") for i in LIMBS for c in "xyz"]
-    out += [(f"grf_{i}_{c}", "N", f"ground reaction force on tip {i}, world {c}, Eq. (A8)")
-            for i in LIMBS for c in "xyz"]
-    out += [(f"hip_{i}_z", "m", f"world height of hip (joint 1) of limb {i}") for i in LIMBS]
-    out += [(f"slip_{i}", "m", f"horizontal distance of tip {i} from its anchor while in contact")
-            for i in LIMBS]
-    out += [("v_x", "m/s", "forward speed of the front body (= dx_1)"),
-            ("waist_z_world", "m", "world height of the waist joint")]
-    assert len(out) == K.Y_LEN
-    names = [o[0] for o in out]  # the names of the kernel's output slots (kernels.Y_*)
-    for first, offset in (("x_1", K.Y_Q), ("dx_1", K.Y_QT), ("contact_flag_1", K.Y_CONTACT), ("tip_1_x", K.Y_TIP),
-                          ("grf_1_x", K.Y_GRF), ("hip_1_z", K.Y_HIP_Z), ("slip_1", K.Y_SLIP), ("v_x", K.Y_VX),
-                          ("waist_z_world", K.Y_WAIST_Z)):
-        assert names.index(first) == offset, (first, offset)
-    variables: dict[str, Variable] = {}
-    vr = 0
-    for (name, t, c, v, u, s, d) in vs:
-        variables[name] = Variable(name, vr, t, c, v, u, s, d)
-        vr += 1
-    for k, (name, u, d) in enumerate(out):
-        if name.startswith("contact_flag_"):
-            continue
-        variables[name] = Variable(name, vr, R, OUT, CONT, u, None, d)
-        vr += 1
-    for i in LIMBS:
-        variables[f"contact_{i}"] = Variable(f"contact_{i}", vr, B, OUT, DISC, "", False,
-                                             f"tip {i} at or below the ground at the end of the step")
-        vr += 1
-    return variables, [o[0] for o in out]
-
-
-_TREES: dict[tuple, TreeData] = {}
-_WAIST: dict[tuple, dict] = {}
-
-
-def _geometry_key(p: BodyParams) -> tuple:
-    return tuple(getattr(p, f) for f in BodyParams.FIXED)
-
-
-def _tree(p: BodyParams) -> TreeData:
-    """The tree's geometry, built once per process for each set of fixed parameters (read-only)."""
-    key = _geometry_key(p)
-    if key not in _TREES:
-        _TREES[key] = TreeData(p)
-    return _TREES[key]
-
-
-def _waist_inertias(p: BodyParams, td: TreeData, q_standing: np.ndarray) -> dict:
-    """kappa0 and the halves' roll inertias (Eq. 8) for this geometry and standing posture, computed
-    once per process (a study's runs share them)."""
-    key = (_geometry_key(p), tuple(q_standing))
-    if key not in _WAIST:
-        _WAIST[key] = td.waist_inertias(q_standing)
-    return dict(_WAIST[key])
-
-
-class BodyUnit(Unit):
+class BodyUnit(BodyUnitBase):
     """15-DOF two-body quadruped (Aoi et al. 2011) in Exudyn, RK4, one step per call.
 
-    ``BodyUnit(name="body", **parameter_values)``; parameters may also be set with
-    ``set_parameters`` before ``initialize`` (tunable ones also between steps)."""
+    ``BodyUnit(name="body", *, exudyn_sensors=False, **parameter_values)``; parameters may also be
+    set with ``set_parameters`` before ``initialize`` (tunable ones also between steps)."""
 
     def __init__(self, name: str = "body", *, exudyn_sensors: bool = False, **params: float):
-        super().__init__(name)
         self._sensors = exudyn_sensors   # test aid: add Exudyn SensorKinematicTree at tips/hips
-        self.p = BodyParams()
-        self._vars, self._out_names = _build_variables(self.p)
-        self._theta_w0 = 0.0
-        # value arrays: every Real variable has a slot in V (Y is a view on the output part)
-        self._vindex: dict[str, int] = {}
-        reals = [v for v in self._vars.values() if v.type is R and v.causality is not OUT]
-        n_other = len(reals)
-        for k, v in enumerate(reals):
-            self._vindex[v.name] = k
-        for k, nm in enumerate(self._out_names):
-            if not nm.startswith("contact_flag_"):
-                self._vindex[nm] = n_other + k
-        self.V = np.zeros(n_other + K.Y_LEN)
-        self.V[:n_other] = np.nan
-        self.Y = self.V[n_other:]
-        self.C = np.zeros(4, dtype=np.int32)
-        self._cindex = {f"contact_{i}": i - 1 for i in LIMBS}
-        # the packed buffers the force function and end_of_step read (body_exudyn.boundary); the
-        # targets theta*_ij (inputs) live only in S, which the force function reads
-        self.B = np.zeros(boundary.B_LEN)
-        self.Iarr = np.zeros(boundary.I_LEN, dtype=np.int64)
-        self.S = boundary.views(self.B)["S"]
-        self._sindex = {f"theta_ref_{i}_{j}": K.S_QREF + k for (i, j), k in LIMB_JOINT.items()}
-        self.td = _tree(self.p)
         self.model: ExudynModel | None = None
-        for v in self._vars.values():
-            if v.causality is IN:
-                self.S[self._sindex[v.name]] = v.start
-            elif v.causality is PAR and v.start is not None:
-                self.V[self._vindex[v.name]] = v.start
-        self._refresh_derived()
-        if params:
-            self.set_parameters(params)
-
-    # ---- description ---------------------------------------------------
-    @property
-    def variables(self) -> Mapping[str, Variable]:
-        return self._vars
+        super().__init__(name, **params)
 
     def identity(self) -> dict:
-        """Parameters (defaults included) plus the model's version: this package's source and the
-        versions of Exudyn and numba, which compute its numbers."""
-        from cosim.identity import package_version, source_hash
-        here = str(Path(__file__).resolve().parent)
-        return {**super().identity(), "version": package_version("quadruped-cosim"),
-                "source": source_hash((here,)), "exudyn": package_version("exudyn"),
-                "numba": package_version("numba")}
+        """The contract's identity plus the version of Exudyn, which computes the dynamics."""
+        from cosim.identity import package_version
+        return {**super().identity(), "exudyn": package_version("exudyn")}
 
-    # ---- parameters ----------------------------------------------------
-    def _set_parameters_impl(self, values: dict[str, float]) -> None:
-        for name, val in values.items():
-            msg = check_value(name, val)
-            if msg:
-                raise UnitError(self.name, "set_parameters", msg)
-        # apply: shared gains first, so per-joint overrides in the same call win
-        order = sorted(values, key=lambda n: 0 if n in ("kappa_leg", "sigma_leg") else 1)
-        shared = ("kappa_leg", "sigma_leg", "kappa_hip", "kappa_knee", "sigma_hip", "sigma_knee")
-        trial = BodyParams(**{f: getattr(self.p, f) for f in BodyParams.__dataclass_fields__
-                              if f != "joint"}, joint=dict(self.p.joint))
-        theta_w0 = self._theta_w0
-        for name in order:
-            v = float(values[name])
-            if name == "theta_w0":
-                theta_w0 = v
-            elif name.startswith(("kappa_", "sigma_", "theta0_")) and name not in shared + ("kappa0_set", "kappa0_mode",
-                                                                                          "kappa0_scale"):
-                trial.joint[name] = v
-            else:
-                setattr(trial, name, v)
-        d = trial.stance_depth0
-        if d > trial.l_upper + trial.l_lower or d < abs(trial.l_upper - trial.l_lower):
-            raise UnitError(self.name, "set_parameters",
-                            f"parameter 'stance_depth0' = {d} is not reachable by the limb")
-        self.p = trial
-        self._theta_w0 = theta_w0
-        for name in values:
-            self.V[self._vindex[name]] = float(values[name])
-        if self.model is None:
-            self.td = _tree(self.p)
-            # until initialize, the targets' start values follow the initial posture, so that
-            # the unit starts in (PD) equilibrium; targets set by a setter afterwards win
-            if any(n in ("stance_depth0", "knee_dir_fore", "knee_dir_hind", "l_upper", "l_lower")
-                   or n.startswith("theta0_") for n in values):
-                for (i, j), k in LIMB_JOINT.items():
-                    self.S[K.S_QREF + k] = self.p.theta0(i, j)
-        self._refresh_derived()
-
-    def _refresh_derived(self) -> None:
-        """Derived values (Eq. 8) and the parameter part of S."""
-        p = self.p
-        if self.model is None:
-            wi = _waist_inertias(self.p, self.td, self._q_standing())
-            computed = wi["kappa0_ground"] if p.kappa0_mode == 1.0 else wi["kappa0"]
-            self.kappa0 = p.kappa0_scale * (computed if math.isnan(p.kappa0_set) else p.kappa0_set)
-            self.waist_info = wi
-        w = 2 * math.pi * p.f
-        kw, sw = self.kappa0 * w * w, 2 * self.kappa0 * p.zeta0 * w     # Eq. (8)
-        S = self.S
-        S[K.S_KP + IDX_WAIST], S[K.S_KD + IDX_WAIST] = kw, sw            # Eq. (A6)
-        for (i, j), k in LIMB_JOINT.items():
-            S[K.S_KP + k], S[K.S_KD + k] = p.kappa(i, j), p.sigma(i, j)  # Eq. (4)
-        S[K.S_K:K.S_K + 3] = (p.K_TL_x, p.K_TL_y, p.K_TL_z)              # Eq. (A8)
-        S[K.S_D:K.S_D + 3] = (p.D_TL_x, p.D_TL_y, p.D_TL_z)
-        S[K.S_CONTACT_ON] = p.contact_on
-        vi = self._vindex
-        self.V[vi["kappa0"]], self.V[vi["kappa_w"]], self.V[vi["sigma_w"]] = self.kappa0, kw, sw
-        self.V[vi["kappa0_free"]] = self.waist_info["kappa0"]
-        self.V[vi["kappa0_ground"]] = self.waist_info["kappa0_ground"]
-        self.V[vi["total_mass"]] = self.td.total_mass
-        for (i, j) in LIMB_JOINT:
-            self.V[vi[f"kappa_{i}_{j}"]] = p.kappa(i, j)
-            self.V[vi[f"sigma_{i}_{j}"]] = p.sigma(i, j)
-            self.V[vi[f"theta0_{i}_{j}"]] = p.theta0(i, j)
-        S[K.S_FALL] = p.fall_height
-
-    def _q_standing(self) -> np.ndarray:
-        """Nominal standing posture (IK angles, waist 0): where kappa0 is evaluated."""
-        q = np.zeros(NQ)
-        for (i, j), k in LIMB_JOINT.items():
-            q[k] = self.p.standing_angles(i)[j - 1]
-        q[2] = self.p.hip_height0 - self.p.hip_z
-        return q
-
-    def _q0(self) -> np.ndarray:
-        p = self.p
-        q = np.zeros(NQ)
-        for (i, j), k in LIMB_JOINT.items():
-            q[k] = p.theta0(i, j)
-        q[2] = p.hip_height0 - p.hip_z
-        q[IDX_WAIST] = self._theta_w0
-        return q
-
-    # ---- lifecycle -------------------------------------------------------
-    def _initialize_impl(self, step_size: float) -> None:
-        self.td = _tree(self.p)
+    def _build(self, step_size: float, q0: np.ndarray):
         self.model = None
-        self._refresh_derived()
-        q0 = self._q0()
-        self.S[K.S_ASET:K.S_ASET + 4] = 0.0
-        bv = boundary.views(self.B)
-        bv["G"][:] = self.td.G
-        self.Iarr[:] = self.td.I
         try:
-            self.model = ExudynModel(self.p, step_size, q0, np.zeros(NQ), self.B, self.Iarr, self.td,
-                                      sensors=self._sensors)
+            self.model = m = ExudynModel(self.p, step_size, q0, np.zeros(NQ), self.B, self.Iarr, self.td,
+                                         sensors=self._sensors, hold=self.hold)
         except Exception as e:  # pragma: no cover - Exudyn model errors
             raise UnitError(self.name, "initialize", f"Exudyn model could not be built: {e}") from e
-        self._bq, self._bqt = bv["q"], bv["qt"]
-        self._eos = boundary.make_end_of_step(self.B, self.Iarr, self.Y, self.C)
-        q, qt = self.model.coordinates()
-        self._finish(q, qt, initial=True)
+        self._pre, self._offsets, self._force = boundary.make_pre_step(self.B, self.Iarr, self.hold)
+        self._sop, self._otree = m.mbs.SetObjectParameter, m.oTree
+        return m.coordinates()
 
-    def _finish(self, q, qt, initial=False) -> None:
-        self._bq[:] = q
-        self._bqt[:] = qt
-        status = self._eos()
-        if status == 1:
-            raise StepFailed(self.name, "nan", f"non-finite state at step {self.n + 1}")
-        if status == 3:
-            raise StepFailed(self.name, "diverged",
-                             f"state blew up (|q| > 1e3 or |dq/dt| > 1e4) at step {self.n + 1}")
-        if status == 2 and not initial:
-            low = K.lowest_point(self.Y)
-            raise StepFailed(self.name, "fall",
-                             f"body below fall_height={self.p.fall_height} m (lowest hip/COM/waist at "
-                             f"{low:.4g} m) at t={(self.n + 1) * self.step_size:.4f} s")
+    def _gains_changed(self) -> None:
+        if self.model is not None:
+            self.model.set_gains(self.S)
 
-    def _step_impl(self) -> None:
+    def _advance(self) -> None:
         m = self.model
+        # targets (Eq. 4) and, in contact mode "step", J^T lambda of the start state (Eqs. A8, A9)
+        # into the tree's vectors, each only when it changed
+        fl = self._pre()
+        if fl & 1:
+            self._sop(self._otree, "jointPositionOffsetVector", self._offsets)
+        if fl & 2:
+            self._sop(self._otree, "jointForceVector", self._force)
         try:
             m.step(self.n + 1)
         except Exception as e:
             raise StepFailed(self.name, "solver-error", str(e)) from None
         q, qt = m.coordinates()
-        bq, bqt = self._bq, self._bqt
-        bq[:] = q
-        bqt[:] = qt
-        # one compiled call: anchors, outputs into V (Y view), contact flags, checks
-        if self._eos() != 0:
-            self._finish(q, qt)
+        self._bq[:] = q
+        self._bqt[:] = qt
 
     def _terminate_impl(self) -> None:
+        super()._terminate_impl()
         self.model = None
-
-    # ---- data exchange ---------------------------------------------------
-    def _make_getter_impl(self, vs: list[Variable], out: np.ndarray):
-        names = [v.name for v in vs]
-        if vs and vs[0].type is B:
-            C = self.C
-            if names == [f"contact_{i}" for i in LIMBS]:
-                def get_contacts():
-                    out[:] = C  # the four flags in order: a slice copy
-                return get_contacts
-            idx = np.array([self._cindex[n] for n in names], dtype=np.intp)
-            take = np.take
-
-            def get_bool():
-                take(C, idx, out=out, mode="clip")  # mode clip: no temporary buffer
-            return get_bool
-        if any(n in self._sindex for n in names):  # inputs (targets) read back from S: a slow path
-            src = [(self.S, self._sindex[n]) if n in self._sindex else (self.V, self._vindex[n]) for n in names]
-
-            def get_mixed():
-                for k, (arr, i) in enumerate(src):
-                    out[k] = arr[i]
-            return get_mixed
-        idx = np.array([self._vindex[n] for n in names], dtype=np.intp)
-        V = self.V
-        take = np.take
-
-        def get_real():
-            take(V, idx, out=out, mode="clip")  # mode clip: no temporary buffer
-        return get_real
-
-    def _input_buffer(self, vs: list[Variable]) -> np.ndarray | None:
-        """The eight targets in S order: the setter's buffer is S itself, so whoever fills it (the
-        controller's getter, in the master) writes straight into what the force function reads."""
-        sidx = [self._sindex[v.name] for v in vs]
-        if sidx == list(range(sidx[0], sidx[0] + len(sidx))) if sidx else False:
-            return self.S[sidx[0]:sidx[0] + len(sidx)]
-        return None
-
-    def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray):
-        sidx = np.array([self._sindex[v.name] for v in vs], dtype=np.intp)
-        S = self.S
-        if np.shares_memory(buf, S):
-            def set_in_place():  # the buffer is part of S (_input_buffer): nothing to send
-                pass
-            return set_in_place
-        put = np.put
-
-        def set_inputs():
-            # targets go straight into the array read by the compiled force function (Eq. 4)
-            put(S, sidx, buf)
-        return set_inputs
-
-    # ---- extras for tests and diagnostics -------------------------------
-    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, qt) copies of the current generalized coordinates/velocities."""
-        return self.Y[K.Y_Q:K.Y_Q + NQ].copy(), self.Y[K.Y_QT:K.Y_QT + NQ].copy()
-
-    def energy(self) -> float:
-        """Kinetic + gravitational + PD/waist spring energy (contact excluded); conservative
-        when all sigma, zeta0 are 0 and contact is off."""
-        q, qt = self.coordinates()
-        td = self.td
-        return float(K.energy(q, qt, td.I, td.G, td.com, td.mass, td.inertia, td.gvec, self.S,
-                              np.zeros(K.W_LEN)))
