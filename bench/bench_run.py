@@ -7,6 +7,10 @@ Cases (all in one invocation, so that only ratios are compared):
   `cosim run --serial` runs them (a warm child process). Reported: CPU µs per simulated step of
   the runs (`cpu_time_s` / steps from runs.parquet, set-up included), the start-up seconds of the
   study (wall time of the study minus the runs' own wall time) and the fixed cost per run.
+  Each with the body variants (BODIES): the Exudyn body with contact_mode "stage" and "step", and
+  the compiled twin (body_numba, the default contact mode), chosen in the study file's text as a
+  user would (`[body] type = ...`, `[body.parameters] contact_mode = ...`); FMU exchange, master
+  and observers included. The twin's speed-up over the Exudyn default is printed too.
 * **bare tree**: the same Exudyn tree, RK4 at 0.1 ms, with no force user function, stepped in the
   *same child process* right before and after the runs (CPU µs per step). The headline is the
   ratio real run / bare tree.
@@ -33,17 +37,24 @@ ROOT = HERE.parent
 os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(HERE), os.environ.get("PYTHONPATH", "")) if p)
 
 H = 1e-4
+#: the body variants measured: label -> (unit type or "" for the system's default, extra body parameters)
+BODIES = {"exudyn stage": ("", "contact_mode = 0"), "exudyn step": ("", "contact_mode = 1"),
+          "twin (body_numba)": ("body_numba:BodyUnit", "")}
 
 
 # ---------------------------------------------------------------- measured inside the run process
 
 def bare_tree_us(steps: int = 20000, emit=None) -> float:
-    """CPU µs per step of the body's Exudyn tree with no force user function (no PD, no contact)."""
+    """CPU µs per step of the body's Exudyn tree with no forces: no user function, no built-in PD
+    (empty control and offset vectors), no contact."""
     from body_exudyn import BodyUnit
     u = BodyUnit(contact_on=0.0, gravity=0.0, hip_height0=0.5)
     u.initialize(H)
     m = u.model
     m.mbs.SetObjectParameter(m.oTree, "forceUserFunction", 0)
+    for v in ("jointForceVector", "jointPositionOffsetVector", "jointVelocityOffsetVector", "jointPControlVector",
+              "jointDControlVector"):
+        m.mbs.SetObjectParameter(m.oTree, v, [])
     m.mbs.Assemble()
     m.solver.InitializeSolver(m.mbs, m.ss)
     for k in range(1, 2001):  # warm
@@ -100,11 +111,21 @@ def body_alone_vs_cosim_us(seconds: float = 3.0, emit=None) -> tuple[float, floa
 
 # ---------------------------------------------------------------- the cases
 
-def _study_runs(path: Path, quick: bool, out: Path, **kw):
+def study_text(path: Path, body_type: str = "", body_params: str = "") -> str:
+    """The study file's text with the body's unit type and extra parameters, as a user writes them."""
+    text = path.read_text()
+    if body_params:
+        text = text.replace("[body.parameters]\n", "[body.parameters]\n" + body_params + "\n", 1)
+    if body_type:
+        text = text.replace("[body.parameters]\n", f'[body]\ntype = "{body_type}"\n\n[body.parameters]\n', 1)
+    return text
+
+
+def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), **kw):
     import pandas as pd
     from quadruped.runs import run_study
     from quadruped.study import load_study
-    study = load_study(path, quick=quick)
+    study = load_study(path, quick=quick, text=study_text(path, *body))
     t0 = time.perf_counter()
     store = run_study(study, out, progress=False, **kw)
     wall = time.perf_counter() - t0
@@ -113,12 +134,12 @@ def _study_runs(path: Path, quick: bool, out: Path, **kw):
     return wall, runs
 
 
-def real_runs(path: Path, quick: bool) -> dict:
+def real_runs(path: Path, quick: bool, body=("", "")) -> dict:
     from cosim.child import shared_child
     child = shared_child()
     bare0 = child.call("bench_run:bare_tree_us")
     with tempfile.TemporaryDirectory() as d:
-        wall, runs = _study_runs(path, quick, Path(d) / "o", serial=True)
+        wall, runs = _study_runs(path, quick, Path(d) / "o", body=body, serial=True)
     bare1 = child.call("bench_run:bare_tree_us")
     steps = int(runs["steps"].sum())
     cpu_us = float(runs["cpu_time_s"].sum()) / steps * 1e6
@@ -145,14 +166,20 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from cosim.child import shared_child
     studies = ROOT / "studies"
-    print(f"bench_run: CPU µs per simulated step (h = {H} s), ratios within this run; machine {os.cpu_count()} cores")
-    rows = []
+    print(f"bench_run: CPU µs per simulated step (h = {H} s), ratios within this run; machine {os.cpu_count()} cores, "
+          f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    from body_exudyn.params import BodyParams
+    default = "exudyn step" if BodyParams().contact_mode == 1 else "exudyn stage"
     for name, path in (("quick trot", studies / "trot.toml"), ("quick Fig. 5", studies / "fig5_waist_stiffness.toml")):
-        r = real_runs(path, True)
-        rows.append((name, r))
-        print(f"  {name:14s} {r['runs']:3d} run(s) {r['steps']:7d} steps: real run {r['cpu_us_per_step']:7.1f} us/step, "
-              f"bare tree {r['bare_us']:6.1f} us/step -> ratio {r['cpu_us_per_step'] / r['bare_us']:.2f}; "
-              f"start-up {r['startup_s']:.2f} s")
+        cost = {}
+        for label, body in BODIES.items():
+            r = real_runs(path, True, body)
+            cost[label] = r["cpu_us_per_step"]
+            print(f"  {name:12s} {label:18s} {r['runs']:2d} run(s) {r['steps']:7d} steps: real run "
+                  f"{r['cpu_us_per_step']:7.1f} us/step, bare tree {r['bare_us']:6.1f} us/step -> ratio "
+                  f"{r['cpu_us_per_step'] / r['bare_us']:.2f}; start-up {r['startup_s']:.2f} s")
+        print(f"  {name:12s} twin / Exudyn default ({default}): {cost[default] / cost['twin (body_numba)']:.2f}x faster")
+    print(f"  load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     body, cosim = shared_child().call("bench_run:body_alone_vs_cosim_us")
     print(f"  co-simulation (with landing recorder) / body alone on the same trot: {cosim:.1f} / {body:.1f} us/step "
           f"= {cosim / body:.3f}")

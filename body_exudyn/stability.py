@@ -12,9 +12,15 @@ eigenvalues lie inside the unit circle if and only if
 
 With several tips in contact, m is replaced by the eigen-directions of the tips' inverse inertia
 Lambda^-1 = J M^-1 J^T (12 x 12 for four tips): rho = h * lambda_max(D^1/2 Lambda^-1 D^1/2) < 2.
-The body evaluates rho at its standing posture with all four tips in contact; the postures of a gait
-change it (docs/body.md measures by how much), so the refused region is rho > RHO_MAX, with a
-margin below 2 (docs/body.md, Contact modes: where the bound was measured and where it holds).
+The body evaluates rho at its standing posture with all four tips in contact (an upper bound for any
+subset of tips in contact: the eigenvalues of a principal submatrix interlace). Measured
+(docs/body.md, Contact modes): the standing body pressed into the ground is stable at rho = 1.99
+and diverges at rho = 2.05 (D_TL_x/y raised) and 2.05 (m_lower lowered); the postures of the quick
+trot and Fig. 5 studies change rho by at most 1.4 %. The check refuses rho > RHO_MAX = 1.5: a 25 %
+margin, and the discrete mode of the hold, 1 - rho for a single direction, then still decays by
+at least half per step instead of alternating. The spring condition was seen too: K_TL_z = 3e6 N/m
+with D_TL_z = 0 or 20 N s/m makes the held feet chatter (bounded only by lift-off); at 150 N s/m
+(= K h / 2) they stand still.
 """
 from __future__ import annotations
 
@@ -24,8 +30,8 @@ from . import kernels as K
 from .params import BodyParams
 from .tree import NQ, TreeData
 
-#: the largest rho = h lambda_max(D^1/2 J M^-1 J^T D^1/2) accepted at the standing posture (docs/body.md)
-RHO_MAX = 1.0
+#: the largest rho = h lambda_max(D^1/2 J M^-1 J^T D^1/2) accepted at the standing posture (unstable at 2)
+RHO_MAX = 1.5
 #: the parameters the check depends on that may change between steps
 HOLD_PARAMETERS = ("K_TL_x", "K_TL_y", "K_TL_z", "D_TL_x", "D_TL_y", "D_TL_z", "contact_on")
 

@@ -17,9 +17,10 @@ from quadruped.runs import run_study
 from quadruped.study import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("cosim", "quadruped", "body_exudyn", "controllers")
-#: the dependency rule: who may import whom
-ALLOWED = {"cosim": set(), "body_exudyn": {"cosim"}, "controllers": set(),
+PACKAGES = ("cosim", "quadruped", "body_exudyn", "body_numba", "controllers")
+#: the dependency rule: who may import whom (the twin body builds on the Exudyn body's contract and
+#: kernels; nothing imports the twin, a study names it)
+ALLOWED = {"cosim": set(), "body_exudyn": {"cosim"}, "body_numba": {"cosim", "body_exudyn"}, "controllers": set(),
            "quadruped": {"cosim", "controllers", "body_exudyn"}}
 
 

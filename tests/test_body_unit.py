@@ -279,26 +279,87 @@ def test_getter_setter_buffers_and_types():
 
 
 # ---------------------------------------------------------------- stepping mechanics
-def test_force_function_runs_at_every_rk_stage_and_time_is_step_count():
-    u = BodyUnit()
+def test_stage_mode_contact_function_runs_at_every_rk_stage_and_time_is_step_count():
+    """contact_mode 'stage': Exudyn calls the contact user function at each of the 4 RK stages, and
+    it carries the contact only (Eq. A8): zero in the air, although the PD torques are not."""
+    u = BodyUnit(contact_mode="stage", hip_height0=0.3)
     u.initialize(H)
     m = u.model
-    calls = [0]
+    calls, nonzero = [0], [0]
     orig = m._uf
 
     def counting(*a):
         calls[0] += 1
-        return orig(*a)
+        out = orig(*a)
+        nonzero[0] += any(x != 0.0 for x in out)
+        return out
 
     m.mbs.SetObjectParameter(m.oTree, "forceUserFunction", counting)
     m.mbs.Assemble()
     m.solver.InitializeSolver(m.mbs, m.ss)
+    s, buf = u.make_setter(REF_NAMES)
+    buf[:] = 0.3                       # far from the posture: large PD torques
+    s()
     calls[0] = 0
-    for _ in range(3000):
+    for _ in range(500):               # 50 ms of free fall: tips from 0.16 m fall 1.2 cm
         u.step()
-    assert calls[0] == 4 * 3000          # RK4: 4 stages, contact tested in each
+    assert calls[0] == 4 * 500 and nonzero[0] == 0
+    assert abs(u.get("dtheta_1_1")) > 1.0          # the built-in PD moved the joints
+    for _ in range(2500):              # lands: the contact force appears in the callback's output
+        u.step()
+    assert calls[0] == 4 * 3000 and nonzero[0] > 0
     assert u.time == 3000 * H
     assert m.solver.it.currentTime == 3000 * H
+
+
+@pytest.mark.parametrize("mode", ["stage", "step"])
+def test_pd_and_waist_are_the_trees_built_in_control(mode):
+    """Eq. (4) and Eqs. (A6), (8) are the tree's jointPControlVector/jointDControlVector about the
+    targets in jointPositionOffsetVector (velocity offset 0); tunable gains reach the tree."""
+    from body_exudyn import kernels as K
+    from body_exudyn.model import IDX_WAIST, LIMB_JOINT
+    u = BodyUnit(contact_mode=mode, f=2.6)
+    u.initialize(H)
+    m = u.model
+    get = lambda name: np.asarray(m.mbs.GetObjectParameter(m.oTree, name))  # noqa: E731
+    s, buf = u.make_setter(REF_NAMES)
+    buf[:] = np.linspace(-0.5, 0.5, 8)
+    s()
+    u.step()
+    off = get("jointPositionOffsetVector")
+    assert [off[LIMB_JOINT[(i, j)]] for i in LIMBS for j in (1, 2)] == list(buf)
+    assert np.all(get("jointVelocityOffsetVector") == 0.0)
+    P, D = get("jointPControlVector"), get("jointDControlVector")
+    assert P[LIMB_JOINT[(2, 1)]] == u.get("kappa_2_1") and D[LIMB_JOINT[(4, 2)]] == u.get("sigma_4_2")
+    assert P[IDX_WAIST] == u.get("kappa_w") > 0 and D[IDX_WAIST] == u.get("sigma_w") > 0
+    assert np.all(P[:6] == 0.0) and np.all(D[:6] == 0.0)
+    u.set_parameters({"f": 3.1, "kappa_leg": 12.0})
+    u.step()
+    P = get("jointPControlVector")
+    assert P[IDX_WAIST] == u.get("kappa_w") and P[LIMB_JOINT[(1, 1)]] == 12.0
+    assert u.S[K.S_KP + IDX_WAIST] == P[IDX_WAIST]
+
+
+def test_step_mode_has_no_user_function_and_holds_the_start_states_contact_force():
+    """contact_mode 'step': no Python callback; the tree's jointForceVector during step n+1 is
+    J^T lambda of the state at the start of that step (Eqs. A8, A9), anchors as the kernel sets them."""
+    from body_exudyn import kernels as K
+    u = BodyUnit(contact_mode="step")
+    u.initialize(H)
+    m = u.model
+    assert m._uf == 0 and m.mbs.GetObjectParameter(m.oTree, "forceUserFunction") == 0
+    for _ in range(300):
+        u.step()
+    q, qt = u.coordinates()
+    fz = sum(u.get(f"grf_{i}_z") for i in LIMBS)   # lambda at the end of step n = the start of n+1
+    S = u.S.copy()
+    expect = np.zeros(15)
+    assert K.contact_generalized_force_w(q, qt, u.td.I, u.td.G, S, np.zeros(K.W_LEN), expect) == 1
+    u.step()
+    held = np.asarray(m.mbs.GetObjectParameter(m.oTree, "jointForceVector"))
+    assert np.array_equal(held, expect)
+    # coordinate 2 is the prismatic z of the root: its generalized force is the sum of lambda_z
+    assert held[2] > 0.5 * u.td.total_mass * G and abs(held[2] - fz) < 1e-12 * fz
 
 
 def test_getters_and_setters_allocate_nothing():
