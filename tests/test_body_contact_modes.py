@@ -18,6 +18,7 @@ import pytest
 
 from body_exudyn import BodyUnit
 from body_exudyn import stability
+from body_exudyn.params import CONTACT_MODES
 from body_numba import BodyUnit as TwinBody
 from cosim.unit import StepFailed, UnitError
 
@@ -33,7 +34,8 @@ def run(tmp: Path, study: str, quick: bool, body_type: str = "", mode: str = "")
     path = ROOT / "studies" / f"{study}.toml"
     text = path.read_text()
     if mode:
-        text = text.replace("[body.parameters]\n", f'[body.parameters]\ncontact_mode = "{mode}"\n', 1)
+        # a study file takes numbers (quadruped.study): 0 "stage", 1 "step"
+        text = text.replace("[body.parameters]\n", f"[body.parameters]\ncontact_mode = {CONTACT_MODES[mode]}\n", 1)
     if body_type:
         text = text.replace("[body.parameters]\n", f'[body]\ntype = "{body_type}"\n\n[body.parameters]\n', 1)
     out = tmp / f"{study}-{quick}-{body_type or 'exudyn'}-{mode or 'default'}"
@@ -41,7 +43,7 @@ def run(tmp: Path, study: str, quick: bool, body_type: str = "", mode: str = "")
     runs = store.read("runs")
     assert (runs["status"] == "ok").all(), runs[["status", "reason"]]
     if mode:
-        assert (runs["body.contact_mode"] == {"stage": 0, "step": 1}[mode]).all()
+        assert (runs["body.contact_mode"] == CONTACT_MODES[mode]).all()
     return out
 
 
@@ -88,7 +90,8 @@ def test_twin_trot_agrees_with_exudyn_to_the_closed_loop_floor(trot30):
     # identical events until the round-off has grown (measured: first difference at 27.4 s; the
     # Exudyn body against itself with a 1e-15 m kick: 24-25 s), then the floor's size of deviation
     assert first is None or first > 20.0, first
-    assert shift <= 1, shift
+    # after it, landing shifts of the floor's size (measured: up to 3 steps, any limb; the kick: 6)
+    assert shift <= 6, shift
     assert dd13 < 5e-3, dd13                                   # measured 3.7e-3 (the kick: 5.2e-3)
 
 
