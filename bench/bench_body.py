@@ -1,20 +1,24 @@
-"""Benchmark of the body unit (issue 3): microseconds per step, one step per call.
+"""Benchmark of the body units alone: microseconds per step, one step per call, against Exudyn's
+bare tree, in one process.
 
-Rows (all measured in the same run, best of --repeat runs each, interleaved):
+CPU time per step. Cases (each a unit of its own, stepped in blocks; the blocks of all cases interleaved, round after
+round, and each case's best block reported, so that a shared machine's load inflates the numbers
+as little as possible; the load average is printed):
 
-* ``standing, 4 contacts``: BodyUnit.step() with the quadruped standing (4 tips in contact);
-* ``in the air, contact off``: BodyUnit.step() with contact_on = 0 and gravity 0 (the compiled
-  force function still runs the PD of Eq. 4 and the waist of Eq. A6, no tip kinematics);
-* ``tree alone``: the same Exudyn ObjectKinematicTree and solver with no force user function
-  at all (no PD, no contact): Exudyn's own cost of one RK4 step;
-* ``co-sim loop, 4 contacts``: setter (8 targets) + step + getters (4 contacts, all real
-  outputs), the macro step an orchestrator does around the body.
+* ``tree alone``: the body's Exudyn ObjectKinematicTree and solver with no forces at all (no user
+  function, empty control/offset/force vectors, no contact): Exudyn's own cost of one RK4 step;
+* for each body — the Exudyn body with contact_mode "stage" and "step", the compiled twin
+  (body_numba) with both — two cases:
+  * ``standing``: 4 tips in contact, constant targets (nothing is sent to the tree);
+  * ``trot replay``: open-loop trot-in-place targets that change every step (setter + step),
+    tips landing and lifting: what a co-simulation asks of the body.
 
-Run: ``python bench/bench_body.py [--steps N] [--repeat R]``.
+Run: ``python bench/bench_body.py [--block N] [--rounds R]``.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -23,84 +27,123 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 import numpy as np  # noqa: E402
 
-from body_exudyn import BodyUnit  # noqa: E402
-
 H = 1e-4
 LIMBS = (1, 2, 3, 4)
+REF = [f"theta_ref_{i}_{j}" for i in LIMBS for j in (1, 2)]
+BODIES = {"exudyn stage": ("body_exudyn", "stage"), "exudyn step": ("body_exudyn", "step"),
+          "twin stage": ("body_numba", "stage"), "twin step": ("body_numba", "step")}
 
 
-def _unit(**p) -> BodyUnit:
-    u = BodyUnit(**p)
+def _ik(x, z, knee, l1=0.08, l2=0.08):
+    c2 = (x * x + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    t2 = math.copysign(math.acos(max(-1.0, min(1.0, c2))), knee)
+    return math.atan2(-x, -z) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2)), t2
+
+
+def trot_targets(n: int) -> np.ndarray:
+    """n steps of open-loop trot-in-place targets (2 cm swing, 0.4 s period), REF order."""
+    knee = {1: 1.0, 2: 1.0, 3: -1.0, 4: -1.0}
+    phase0 = {1: 0.0, 4: 0.0, 2: 0.5, 3: 0.5}
+    out = np.empty((n, 8))
+    for s in range(n):
+        t = s * H
+        for k, i in enumerate(LIMBS):
+            ph = (t / 0.4 + phase0[i]) % 1.0
+            z = -0.14 + (0.02 * math.sin(2 * math.pi * ph) if ph < 0.5 else 0.0)
+            out[s, 2 * k:2 * k + 2] = _ik(0.0, z, knee[i])
+    return out
+
+
+def _unit(pkg: str, **p):
+    import importlib
+    u = importlib.import_module(pkg).BodyUnit(**p)
     u.initialize(H)
-    for _ in range(2000):      # settle / warm up (numba, caches)
-        u.step()
     return u
 
 
-def bench_step(u: BodyUnit, n: int) -> float:
-    step = u.step
-    t = time.perf_counter()
-    for _ in range(n):
-        step()
-    return (time.perf_counter() - t) / n * 1e6
+class Case:
+    """A unit and how to advance it by a block of steps; ``us`` collects µs/step per block."""
+
+    def __init__(self, name, advance):
+        self.name, self.advance, self.us = name, advance, []
+
+    def run(self, n: int) -> None:
+        t = time.process_time()         # CPU time: a shared machine's preemption left out
+        self.advance(n)
+        self.us.append((time.process_time() - t) / n * 1e6)
 
 
-def bench_tree_alone(n: int) -> float:
-    u = _unit(contact_on=0.0, gravity=0.0, hip_height0=0.5)
+def tree_alone() -> Case:
+    u = _unit("body_exudyn", contact_on=0.0, gravity=0.0, hip_height0=0.5)
     m = u.model
     m.mbs.SetObjectParameter(m.oTree, "forceUserFunction", 0)
-    m.mbs.Assemble()
-    m.solver.InitializeSolver(m.mbs, m.ss)
-    k0 = u.n
-    t = time.perf_counter()
-    for k in range(k0 + 1, k0 + n + 1):
-        m.step(k)
-    return (time.perf_counter() - t) / n * 1e6
+    for v in ("jointForceVector", "jointPositionOffsetVector", "jointVelocityOffsetVector", "jointPControlVector",
+              "jointDControlVector"):
+        m.mbs.SetObjectParameter(m.oTree, v, [])
+    k = [u.n]
+
+    def advance(n):
+        k0 = k[0]
+        for j in range(k0 + 1, k0 + n + 1):
+            m.step(j)
+        k[0] = k0 + n
+    return Case("tree alone", advance)
 
 
-def bench_loop(u: BodyUnit, n: int) -> float:
-    names_ref = [f"theta_ref_{i}_{j}" for i in LIMBS for j in (1, 2)]
-    s, buf = u.make_setter(names_ref)
-    buf[:] = [u.get(x) for x in names_ref]
-    gc, oc = u.make_getter([f"contact_{i}" for i in LIMBS])
-    outs = [v.name for v in u.variables.values() if v.causality.value == "output" and v.type.value == "Real"]
-    g, out = u.make_getter(outs)
+def standing(label: str, pkg: str, mode: str) -> Case:
+    u = _unit(pkg, contact_mode=mode)
     step = u.step
-    t = time.perf_counter()
-    for _ in range(n):
-        s()
+
+    def advance(n):
+        for _ in range(n):
+            step()
+    for _ in range(2000):   # settle on 4 feet, warm up
         step()
-        gc()
-        g()
-    return (time.perf_counter() - t) / n * 1e6
+    assert all(u.get(f"contact_{i}") for i in LIMBS), "not standing on 4 feet"
+    return Case(f"{label}, standing", advance)
+
+
+def replay(label: str, pkg: str, mode: str, targets: np.ndarray) -> Case:
+    u = _unit(pkg, contact_mode=mode)
+    set_t, buf = u.make_setter(REF)
+    step = u.step
+    pos = [0]
+    m_targets = len(targets)
+
+    def advance(n):
+        p = pos[0]
+        for _ in range(n):
+            buf[:] = targets[p]
+            set_t()
+            step()
+            p = (p + 1) % m_targets
+        pos[0] = p
+    return Case(f"{label}, trot replay", advance)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--block", type=int, default=2000, help="steps per block")
+    ap.add_argument("--rounds", type=int, default=10, help="blocks per case (best reported)")
     a = ap.parse_args(argv)
-    res = {"standing, 4 contacts": [], "in the air, contact off": [], "tree alone": [],
-           "co-sim loop, 4 contacts": []}
-    for _ in range(a.repeat):
-        u = _unit()
-        assert all(u.get(f"contact_{i}") for i in LIMBS), "not standing on 4 feet"
-        res["standing, 4 contacts"].append(bench_step(u, a.steps))
-        assert all(u.get(f"contact_{i}") for i in LIMBS)
-        res["co-sim loop, 4 contacts"].append(bench_loop(u, a.steps))
-        res["in the air, contact off"].append(bench_step(_unit(contact_on=0.0, gravity=0.0, hip_height0=0.5),
-                                                         a.steps))
-        res["tree alone"].append(bench_tree_alone(a.steps))
-    best = {k: min(v) for k, v in res.items()}
-    tree = best["tree alone"]
-    print(f"body unit benchmark: h = {H} s, {a.steps} steps x {a.repeat} repeats (best), "
-          f"EXUDYN_MODULE={os.environ.get('EXUDYN_MODULE', '')}")
-    print(f"{'case':28s} {'us/step':>9s} {'ratio to tree':>14s}")
-    for k, v in best.items():
-        print(f"{k:28s} {v:9.1f} {v / tree:14.2f}")
-    st = best["standing, 4 contacts"]
-    print(f"co-sim loop overhead over step(): {100 * (best['co-sim loop, 4 contacts'] / st - 1):.1f} %")
-    print(f"goal <= 60 us/step with 4 contacts: {'met' if st <= 60 else 'NOT met'} ({st:.1f} us)")
+    targets = trot_targets(4000)
+    cases = [tree_alone()]
+    for label, (pkg, mode) in BODIES.items():
+        cases += [standing(label, pkg, mode), replay(label, pkg, mode, targets)]
+    for c in cases:              # warm every path once
+        c.run(a.block)
+        c.us.clear()
+    load0 = os.getloadavg()
+    for _ in range(a.rounds):
+        for c in cases:
+            c.run(a.block)
+    load1 = os.getloadavg()
+    tree = min(cases[0].us)
+    print(f"body units: h = {H} s, best of {a.rounds} interleaved blocks of {a.block} steps; "
+          f"EXUDYN_MODULE={os.environ.get('EXUDYN_MODULE', '')}; load average {load0[0]:.2f} -> {load1[0]:.2f}")
+    print(f"{'case':30s} {'us/step':>9s} {'/ tree alone':>13s} {'median':>9s}")
+    for c in cases:
+        print(f"{c.name:30s} {min(c.us):9.1f} {min(c.us) / tree:13.2f} {float(np.median(c.us)):9.1f}")
     return 0
 
 
