@@ -200,8 +200,8 @@ class BodyUnitBase(Unit):
         self.Y = self.V[n_other:]
         self.C = np.zeros(4, dtype=np.int32)
         self._cindex = {f"contact_{i}": i - 1 for i in LIMBS}
-        # the packed buffers the force function and end_of_step read (body_exudyn.boundary); the
-        # targets theta*_ij (inputs) live only in S, which the force function reads
+        # the packed buffers the kernels read (body_exudyn.boundary); the targets theta*_ij (inputs)
+        # live only in S, from which each step takes them (Exudyn: to the tree's offset vector)
         self.B = np.zeros(boundary.B_LEN)
         self.Iarr = np.zeros(boundary.I_LEN, dtype=np.int64)
         self.S = boundary.views(self.B)["S"]
