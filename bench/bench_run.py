@@ -178,7 +178,8 @@ def main(argv=None) -> int:
             print(f"  {name:12s} {label:18s} {r['runs']:2d} run(s) {r['steps']:7d} steps: real run "
                   f"{r['cpu_us_per_step']:7.1f} us/step, bare tree {r['bare_us']:6.1f} us/step -> ratio "
                   f"{r['cpu_us_per_step'] / r['bare_us']:.2f}; start-up {r['startup_s']:.2f} s")
-        print(f"  {name:12s} twin / Exudyn default ({default}): {cost[default] / cost['twin (body_numba)']:.2f}x faster")
+        print(f"  {name:12s} the twin is {cost[default] / cost['twin (body_numba)']:.2f}x faster than the Exudyn default "
+              f"({default}), {cost['exudyn step'] / cost['twin (body_numba)']:.2f}x than 'exudyn step'")
     print(f"  load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     body, cosim = shared_child().call("bench_run:body_alone_vs_cosim_us")
     print(f"  co-simulation (with landing recorder) / body alone on the same trot: {cosim:.1f} / {body:.1f} us/step "
