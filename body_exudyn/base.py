@@ -47,7 +47,9 @@ _PARAM_DOC = {
     "knee_dir_fore": ("1", "initial posture: +1 fore knees forward (theta2 > 0), -1 backward"),
     "knee_dir_hind": ("1", "initial posture: +1 hind knees forward, -1 backward (CPG default)"),
     "kappa0_mode": ("1", "roll mode whose natural frequency is f (Eq. 8): 0 free-free with legs locked, "
-                         "1 the two halves rocking on their feet (ground-line inertia)"),
+                         "1 the two halves rocking on their feet (ground-line inertia), 2 the halves with their "
+                         "legs turning about the waist axis, 3 the waist mode of the body standing on a diagonal "
+                         "pair of feet (a trot's support; body_exudyn.waist_mode)"),
     "kappa0_set": ("kg.m2", "kappa0 of Eq. (8) given directly (e.g. held constant across body sizes); "
                             "NaN: computed by kappa0_mode"),
     "f": ("Hz", "waist natural frequency f, Eq. (8)"),
@@ -172,6 +174,27 @@ def _waist_inertias(p: BodyParams, td: TreeData, q_standing: np.ndarray) -> dict
     return dict(_WAIST[key])
 
 
+def _kappa0_of_mode(p: BodyParams, td: TreeData, q_standing: np.ndarray, S: np.ndarray, wi: dict) -> float:
+    """κ0 of Eq. 8 (kg m²) by kappa0_mode (0 free-free, 1 on the feet, 2 about the waist axis, 3 on a
+    diagonal pair of feet); mode 3 linearises the standing body (body_exudyn.waist_mode), once per
+    process for each geometry, gains and contact stiffness."""
+    mode = int(p.kappa0_mode)
+    if mode == 0:
+        return wi["kappa0"]
+    if mode == 1:
+        return wi["kappa0_ground"]
+    if mode == 2:
+        return float(wi["I_red"])
+    key = ("diagonal", _geometry_key(p), tuple(q_standing), tuple(S[K.S_KP:K.S_KP + 15]),
+           (p.K_TL_x, p.K_TL_y, p.K_TL_z))
+    if key not in _WAIST:
+        from .waist_mode import AnchoredWaist
+        aw = AnchoredWaist(td, q_standing, S, (p.K_TL_x, p.K_TL_y, p.K_TL_z))
+        _WAIST[key] = {"inertia": aw.inertia(), "gravity_hz": aw.gravity_frequency()}
+    wi["kappa0_diagonal"], wi["diagonal_gravity_hz"] = _WAIST[key]["inertia"], _WAIST[key]["gravity_hz"]
+    return wi["kappa0_diagonal"]
+
+
 class BodyUnitBase(Unit):
     """15-DOF two-body quadruped (Aoi et al. 2011), RK4, one step per call: the contract.
 
@@ -286,7 +309,7 @@ class BodyUnitBase(Unit):
         p = self.p
         if not self._ready:
             wi = _waist_inertias(self.p, self.td, self._q_standing())
-            computed = wi["kappa0_ground"] if p.kappa0_mode == 1.0 else wi["kappa0"]
+            computed = _kappa0_of_mode(p, self.td, self._q_standing(), self.S, wi)
             self.kappa0 = p.kappa0_scale * (computed if math.isnan(p.kappa0_set) else p.kappa0_set)
             self.waist_info = wi
         w = 2 * math.pi * p.f

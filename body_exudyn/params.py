@@ -39,7 +39,8 @@ class BodyParams:
     knee_dir_fore: float = 1.0   # +1: fore knees forward (theta2 > 0), -1 backward (as the CPG)
     knee_dir_hind: float = -1.0  # -1: hind knees backward (theta2 < 0) (docs/cpg.md defaults)
     # ---- tunable -------------------------------------------------------------
-    kappa0_mode: float = 1.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free
+    kappa0_mode: float = 1.0     # which roll mode f is the natural frequency of (Eq. 8): 0 free-free,
+                                 # 1 on the feet, 2 about the waist axis, 3 on a diagonal pair of feet
                                  # (legs locked), 1 halves rocking on their feet (docs/body.md)
     kappa0_set: float = math.nan  # kg m^2, kappa0 of Eq. (8) given directly; NaN: computed by kappa0_mode
     kappa0_scale: float = 1.0    # -, kappa0 = kappa0_scale x (kappa0_set, or the kappa0_mode value)
@@ -122,8 +123,9 @@ def check_value(name: str, value: float) -> str | None:
         return f"parameter '{name}' must be >= 0, got {v}"
     if name == "kappa0_set" and not (math.isnan(v) or v > 0):
         return f"parameter 'kappa0_set' must be > 0 (or NaN: computed), got {v}"
-    if name == "kappa0_mode" and v not in (0.0, 1.0):
-        return f"parameter 'kappa0_mode' must be 0 (free-free roll mode) or 1 (halves on their feet), got {v}"
+    if name == "kappa0_mode" and v not in (0.0, 1.0, 2.0, 3.0):
+        return (f"parameter 'kappa0_mode' must be 0 (free-free roll mode), 1 (halves on their feet), 2 (halves "
+                f"about the waist axis) or 3 (the waist mode on a diagonal pair of feet), got {v}")
     if name in ("knee_dir_fore", "knee_dir_hind") and v not in (1.0, -1.0):
         return f"parameter '{name}' must be +1 or -1, got {v}"
     if name == "contact_mode" and v not in (0.0, 1.0):

@@ -21,8 +21,12 @@ LEG_MASS = 0.2
 KAPPA0_FIT = 0.0484
 #: The conventions for kappa0 of Eq. 8 (body parameters kappa0_mode, kappa0_set): the paper says only
 #: that kappa0 is "a constant". held: the fit's 0.0484 kg m^2 whatever the body; feet: the roll mode of
-#: the halves rocking on their feet (the physical default); free: the free-free roll mode, legs locked.
-KAPPA0_CONVENTIONS = {"held": (1.0, KAPPA0_FIT), "feet": (1.0, math.nan), "free": (0.0, math.nan)}
+#: the halves rocking on their feet (the physical default); free: the free-free roll mode, legs locked;
+#: axis: the halves with their legs turning about the waist axis, feet free; diagonal: the waist mode of
+#: the body standing on a diagonal pair of feet, a trot's support (body_exudyn.waist_mode). With any
+#: but "held" and kappa0_scale = 1, f is the natural frequency of the waist spring on that inertia.
+KAPPA0_CONVENTIONS = {"held": (1.0, KAPPA0_FIT), "feet": (1.0, math.nan), "free": (0.0, math.nan),
+                      "axis": (2.0, math.nan), "diagonal": (3.0, math.nan)}
 
 
 @dataclass(frozen=True)
@@ -86,8 +90,9 @@ COMPOSITES: dict[str, Composite] = {c.name: c for c in (
     Composite("body.leg_mass_split", f"the upper link's share of a leg's {LEG_MASS} kg (m_upper = {LEG_MASS} s, "
                                      f"m_lower = {LEG_MASS} (1 - s))", _leg_mass_split, unit="1"),
     Composite("body.kappa0_convention", "which kappa0 Eq. 8 uses (times kappa0_scale): held at the fit's "
-                                        f"{KAPPA0_FIT} kg m^2, the halves rocking on their feet, or the free-free "
-                                        "roll mode", _kappa0, tuple(KAPPA0_CONVENTIONS)),
+                                        f"{KAPPA0_FIT} kg m^2, the halves rocking on their feet, the free-free "
+                                        "roll mode, the halves about the waist axis, or the waist mode on a "
+                                        "diagonal pair of feet", _kappa0, tuple(KAPPA0_CONVENTIONS)),
     Composite("body.D_TL", "the contact damping of Eq. A8, the same in x, y and z (D_TL_x, D_TL_y, D_TL_z)",
               _contact_damping, unit="N s/m"),
 )}

@@ -115,7 +115,7 @@ def test_kappa0_ground_is_the_reduced_roll_inertia_about_the_ground_line():
     assert u.get("kappa0") == u.get("kappa0_ground")
     assert BodyUnit(kappa0_set=0.02).get("kappa0") == 0.02
     with pytest.raises(UnitError, match="kappa0_mode"):
-        BodyUnit(kappa0_mode=2.0)
+        BodyUnit(kappa0_mode=4.0)
 
 
 def test_kappa0_is_reported_and_f_is_tunable_between_steps():
@@ -395,3 +395,34 @@ def test_per_joint_gain_overrides_and_shared_gains():
     assert u.S[K.S_KP + LIMB_JOINT[(2, 1)]] == 50.0 and u.S[K.S_KP + LIMB_JOINT[(4, 2)]] == 80.0
     u.set_parameters({"sigma_leg": 0.5})      # tunable between steps
     assert u.S[K.S_KD + LIMB_JOINT[(1, 1)]] == 0.5 and u.S[K.S_KD + LIMB_JOINT[(3, 2)]] == 0.25
+
+
+def test_kappa0_about_the_waist_axis_is_the_halves_reduced_inertia():
+    """kappa0_mode 2: I_f I_r / (I_f + I_r) of the halves (with their legs) about the waist axis."""
+    u = BodyUnit("body", kappa0_mode=2.0)
+    wi = u.waist_info
+    assert u.kappa0 == pytest.approx(wi["I_front_axis"] * wi["I_rear_axis"] / (wi["I_front_axis"] + wi["I_rear_axis"]),
+                                     rel=1e-12)
+    assert wi["kappa0"] < u.kappa0 < wi["kappa0_ground"]  # between the free-free mode and the feet's
+
+
+def test_the_waist_mode_on_a_diagonal_pair_of_feet():
+    """kappa0_mode 3 (body_exudyn.waist_mode): standing on the right fore and left hind feet, the waist
+    mode's ω² grows linearly with κ_w at the slope 1/κ0 over the paper's f range, from a gravity
+    rocking mode; on all four feet the waist is locked by the legs."""
+    from body_exudyn.waist_mode import AnchoredWaist
+    u = BodyUnit("body", kappa0_mode=3.0)
+    q0, K_TL = u._q_standing(), (u.p.K_TL_x, u.p.K_TL_y, u.p.K_TL_z)
+    diag = AnchoredWaist(u.td, q0, u.S, K_TL)
+    assert u.kappa0 == pytest.approx(diag.inertia(), rel=1e-12)
+    w_g = 2 * math.pi * diag.gravity_frequency()
+    assert 1.0 < diag.gravity_frequency() < 2.0   # below the paper's f range
+    for f in (2.0, 2.3, 2.6, 2.9, 3.2):
+        k_w = u.kappa0 * (2 * math.pi * f) ** 2   # Eq. 8 with this kappa0
+        w = diag.waist_mode(k_w)[0]
+        assert w ** 2 == pytest.approx(w_g ** 2 + k_w / u.kappa0, rel=0.02), f
+    # near the ground-line inertia of the halves rocking on their feet (kappa0_mode 1)
+    assert u.kappa0 == pytest.approx(u.waist_info["kappa0_ground"], rel=0.15)
+    four = AnchoredWaist(u.td, q0, u.S, K_TL, feet=(0, 1, 2, 3))
+    lo, hi = four.waist_mode(0.0)[0], four.waist_mode(u.kappa0 * (2 * math.pi * 3.2) ** 2)[0]
+    assert lo / (2 * math.pi) > 5.0 and hi / lo < 1.1   # on four feet the waist spring hardly matters
