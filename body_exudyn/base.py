@@ -40,6 +40,7 @@ _PARAM_DOC = {
     "l_lower": ("m", "lower limb link length (Table I)"),
     "link_radius": ("m", "link radius (solid-cylinder inertia)"),
     "hip_z": ("m", "hip height above the body COM plane"),
+    "hip_x_mode": ("1", "hips fore-aft: 0 at the bodies' outer ends (corners), 1 beside each half's COM"),
     "waist_z": ("m", "waist roll axis height above the body COM plane"),
     "gravity": ("m/s2", "gravitational acceleration along -z"),
     "hip_height0": ("m", "initial hip height above ground"),

@@ -31,6 +31,9 @@ class BodyParams:
     l_lower: float = 0.08        # m (Table I)
     link_radius: float = 0.005   # m, links are solid cylinders of this radius (inertia only)
     hip_z: float = 0.0           # m, hip height above the body COM plane (hips at the corners)
+    hip_x_mode: float = 0.0      # where the hips sit fore-aft (the Appendix gives r_FB^i, r_RB^i without
+                                 # values): 0 at the body's outer ends (front of the front body, back of the
+                                 # rear body), 1 under each half's COM
     waist_z: float = 0.0         # m, waist-axis height above the body COM plane
     gravity: float = 9.81        # m/s^2, along -z
     # ---- initial posture (fixed) ---------------------------------------------
@@ -65,7 +68,7 @@ class BodyParams:
     joint: dict = field(default_factory=dict)
 
     FIXED = ("m_body", "body_length", "body_width", "body_height", "m_upper", "m_lower",
-             "l_upper", "l_lower", "link_radius", "hip_z", "waist_z", "gravity",
+             "l_upper", "l_lower", "link_radius", "hip_z", "hip_x_mode", "waist_z", "gravity",
              "hip_height0", "stance_depth0", "knee_dir_fore", "knee_dir_hind", "kappa0_mode",
              "kappa0_set", "kappa0_scale", "contact_mode")
     TUNABLE = ("f", "zeta0", "kappa_leg", "sigma_leg", "kappa_hip", "kappa_knee", "sigma_hip", "sigma_knee",
@@ -126,6 +129,8 @@ def check_value(name: str, value: float) -> str | None:
     if name == "kappa0_mode" and v not in (0.0, 1.0, 2.0, 3.0):
         return (f"parameter 'kappa0_mode' must be 0 (free-free roll mode), 1 (halves on their feet), 2 (halves "
                 f"about the waist axis) or 3 (the waist mode on a diagonal pair of feet), got {v}")
+    if name == "hip_x_mode" and v not in (0.0, 1.0):
+        return f"parameter 'hip_x_mode' must be 0 (hips at the bodies' outer ends) or 1 (under each half's COM), got {v}"
     if name in ("knee_dir_fore", "knee_dir_hind") and v not in (1.0, -1.0):
         return f"parameter '{name}' must be +1 or -1, got {v}"
     if name == "contact_mode" and v not in (0.0, 1.0):

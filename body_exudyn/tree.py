@@ -62,9 +62,12 @@ class TreeData:
         mass[6] = p.m_body
         com[6] = (-L / 2, 0.0, -p.waist_z)          # rear-body COM, 5 cm behind the waist
         inertia[6] = _box_inertia(p.m_body, L, Wd, p.body_height)
-        # hips at the outer corners: front corners of the front body, rear corners of the rear body
-        hips = {1: (L / 2, -Wd / 2, p.hip_z), 2: (L / 2, Wd / 2, p.hip_z),
-                3: (-L, -Wd / 2, p.hip_z - p.waist_z), 4: (-L, Wd / 2, p.hip_z - p.waist_z)}
+        # hips (r_FB^i, r_RB^i of Eq. A7, no values in the paper): at the outer corners, the front corners
+        # of the front body and the rear corners of the rear body (hip_x_mode 0), or beside each half's
+        # COM (hip_x_mode 1: front body x = 0, rear body x = -L/2 from the waist)
+        xf, xr = (L / 2, -L) if p.hip_x_mode == 0.0 else (0.0, -L / 2)
+        hips = {1: (xf, -Wd / 2, p.hip_z), 2: (xf, Wd / 2, p.hip_z),
+                3: (xr, -Wd / 2, p.hip_z - p.waist_z), 4: (xr, Wd / 2, p.hip_z - p.waist_z)}
         for i in (1, 2, 3, 4):
             ku, kl = LIMB_JOINT[(i, 1)], LIMB_JOINT[(i, 2)]
             off[ku] = hips[i]

@@ -73,6 +73,26 @@ def _kappa0(v):
     return {"body": {"kappa0_mode": mode, "kappa0_set": value}}
 
 
+#: The structural options the paper leaves unstated (issue 23; docs/cpg.md and docs/body.md):
+#: categorical composites, so that a screening or a calibration can vary them like numbers.
+LATE_FOOT = {"vertical": 0, "closed-curve": 1, "hold": 2}
+LANDING_RULE = {"debounced": (0.005, 0.5), "any": (0.0, 0.0)}
+HIP_POSITION = {"ends": 0.0, "com": 1.0}
+
+
+def _late_foot(v):
+    return {"controller": {"late_foot": LATE_FOOT[v]}}
+
+
+def _landing_rule(v):
+    debounce, arm = LANDING_RULE[v]
+    return {"controller": {"debounce_time": debounce, "arm_fraction": arm}}
+
+
+def _hip_position(v):
+    return {"body": {"hip_x_mode": HIP_POSITION[v]}}
+
+
 def _contact_damping(v):
     v = float(v)
     return {"body": {"D_TL_x": v, "D_TL_y": v, "D_TL_z": v}}
@@ -95,6 +115,17 @@ COMPOSITES: dict[str, Composite] = {c.name: c for c in (
                                         "diagonal pair of feet", _kappa0, tuple(KAPPA0_CONVENTIONS)),
     Composite("body.D_TL", "the contact damping of Eq. A8, the same in x, y and z (D_TL_x, D_TL_y, D_TL_z)",
               _contact_damping, unit="N s/m"),
+    Composite("controller.late_foot", "how a swing that passed the AEP without a touchdown goes on (built-in "
+                                      "CPGs' late_foot): vertical (straight down, the default), closed-curve (the "
+                                      "curve's lower arc back to the PEP), hold (at the AEP)", _late_foot,
+              tuple(LATE_FOOT)),
+    Composite("controller.landing_rule", "what counts as a landing for Eq. 7 (built-in CPGs' debounce_time, "
+                                         "arm_fraction): debounced (5 ms off the ground and past the swing's apex, "
+                                         "the default), any (any touchdown after one step in the air)",
+              _landing_rule, tuple(LANDING_RULE)),
+    Composite("body.hip_position", "where the hips sit fore-aft (body hip_x_mode): ends (the bodies' outer "
+                                   "corners, the default), com (beside each half's COM)", _hip_position,
+              tuple(HIP_POSITION)),
 )}
 
 

@@ -426,3 +426,15 @@ def test_the_waist_mode_on_a_diagonal_pair_of_feet():
     four = AnchoredWaist(u.td, q0, u.S, K_TL, feet=(0, 1, 2, 3))
     lo, hi = four.waist_mode(0.0)[0], four.waist_mode(u.kappa0 * (2 * math.pi * 3.2) ** 2)[0]
     assert lo / (2 * math.pi) > 5.0 and hi / lo < 1.1   # on four feet the waist spring hardly matters
+
+
+@pytest.mark.parametrize("mode, fore, hind", [(0.0, 0.05, -0.15), (1.0, 0.0, -0.10)])
+def test_hip_x_mode_places_the_hips(mode, fore, hind):
+    """hip_x_mode 0: hips at the bodies' outer ends (front body's front, rear body's back, Table I's
+    10 cm bodies); 1: beside each half's COM. Read off the standing tips (under the hips)."""
+    u = BodyUnit("body", hip_x_mode=mode)
+    u.initialize(1e-4)
+    x = [u.get(f"tip_{i}_x") for i in (1, 2, 3, 4)]
+    assert x[0] == pytest.approx(fore, abs=1e-12) and x[1] == pytest.approx(fore, abs=1e-12)
+    assert x[2] == pytest.approx(hind, abs=1e-12) and x[3] == pytest.approx(hind, abs=1e-12)
+    assert u.get("hip_x_mode") == mode
