@@ -41,19 +41,30 @@ def level_table(events: pd.DataFrame, runs: pd.DataFrame, levels_by_run: dict[st
     return pd.DataFrame(rows)
 
 
-def detect_transitions(levels: pd.DataFrame, min_jump: float = 0.05, factor: float = 3.0) -> pd.DataFrame:
-    """Transitions are jumps in converged Δ13 between consecutive dwell levels of one run.
+#: A transition is a jump that stays (issue 23): the level values must move by at least this much
+#: (rad; the paper's trot 3.1 -> walk 2.7 is 0.4) ...
+TRANSITION_MIN_JUMP_RAD = 0.2
+#: ... and stay on the new branch for at least this many levels (the jump's own level included): a
+#: one-level dip that recovers is no transition.
+TRANSITION_STAY_LEVELS = 3
 
-    The threshold comes from the run's own data: a level-to-level change is a jump when it is
-    larger than ``factor`` times the median absolute change of that run (the slow drift of a
-    branch) and larger than ``min_jump`` rad; both levels must have settled. Consecutive jumps in
-    the same sense are one transition (a jump spread over two levels). The transition point is
-    the midpoint of the parameter values on either side; ``sense`` says whether Δ13 fell
-    (e.g. the paper's trot 3.1 → walk 2.7) or rose. Gait labels before and after are reported
-    but do not decide the transition.
+
+def detect_transitions(levels: pd.DataFrame, min_jump: float = TRANSITION_MIN_JUMP_RAD, factor: float = 3.0,
+                       stay_levels: int = TRANSITION_STAY_LEVELS) -> pd.DataFrame:
+    """Transitions are jumps in converged Δ13 between consecutive dwell levels of one run that stay.
+
+    A level-to-level change is a jump when it is larger than ``min_jump`` rad and than ``factor``
+    times the median absolute change of that run (the slow drift of a branch); both levels must have
+    settled. Consecutive jumps in the same sense are one transition (a jump spread over two levels).
+    It counts only if the level values stay on the new branch for ``stay_levels`` levels from the
+    jump's end (each closer, on the circle, to the value after the jump than to the value before):
+    a dip that recovers, or a jump at the ramp's last level, is no transition. The transition
+    point is the midpoint of the parameter values on either side of the jump's onset; ``sense``
+    says whether Δ13 fell (e.g. the paper's trot 3.1 → walk 2.7) or rose. Gait labels before and
+    after are reported but do not decide the transition.
     """
     cols = ["run_id", "direction", "from_value", "to_value", "at", "delta_before", "delta_after", "jump",
-            "sense", "gait_before", "gait_after"]
+            "sense", "gait_before", "gait_after", "stayed_levels"]
     out = []
     if not len(levels):
         return pd.DataFrame(columns=cols)
@@ -73,12 +84,22 @@ def detect_transitions(levels: pd.DataFrame, min_jump: float = 0.05, factor: flo
                     k1 += 1
                 a, b = k - 1, k1
                 total = float(circ_diff(d[b], d[a]))
-                out.append({"run_id": rid, "direction": lv["direction"].iloc[0], "from_value": v[a],
-                            "to_value": v[b], "at": 0.5 * (v[a] + v[a + 1]),  # the jump's onset
-                            "delta_before": d[a], "delta_after": d[b], "jump": total,
-                            "sense": "falls" if total < 0 else "rises", "gait_before": gait_label(d[a]),
-                            "gait_after": gait_label(d[b])})
-                k = k1 + 1
+                # how many levels from the jump's end lie on the new branch, nearer d[b] than d[a]
+                stayed = 0
+                for j in range(b, len(d)):
+                    if abs(float(circ_diff(d[j], d[b]))) < abs(float(circ_diff(d[j], d[a]))):
+                        stayed += 1
+                    else:
+                        break
+                if stayed >= stay_levels:
+                    out.append({"run_id": rid, "direction": lv["direction"].iloc[0], "from_value": v[a],
+                                "to_value": v[b], "at": 0.5 * (v[a] + v[a + 1]),  # the jump's onset
+                                "delta_before": d[a], "delta_after": d[b], "jump": total,
+                                "sense": "falls" if total < 0 else "rises", "gait_before": gait_label(d[a]),
+                                "gait_after": gait_label(d[b]), "stayed_levels": stayed})
+                    k = k1 + 1
+                else:  # an excursion: the step back out of it is its end, not a transition of its own
+                    k = b + stayed + 1
             else:
                 k += 1
     return pd.DataFrame(out, columns=cols)

@@ -80,6 +80,17 @@ LANDING_RULE = {"debounced": (0.005, 0.5), "any": (0.0, 0.0)}
 HIP_POSITION = {"ends": 0.0, "com": 1.0}
 
 
+#: The paper's stride timing (Sec. III A 1): T_sw = 0.1 s, T_st = 0.3 s (β = 0.75).
+T_SW, T_ST = 0.1, 0.3
+
+
+def _stride_scale(v):
+    v = float(v)
+    if not v > 0:
+        raise ValueError(f"controller.stride_scale = {v!r}: must be > 0")
+    return {"controller": {"T_sw": T_SW * v, "T_st": T_ST * v}}
+
+
 def _late_foot(v):
     return {"controller": {"late_foot": LATE_FOOT[v]}}
 
@@ -115,6 +126,9 @@ COMPOSITES: dict[str, Composite] = {c.name: c for c in (
                                         "diagonal pair of feet", _kappa0, tuple(KAPPA0_CONVENTIONS)),
     Composite("body.D_TL", "the contact damping of Eq. A8, the same in x, y and z (D_TL_x, D_TL_y, D_TL_z)",
               _contact_damping, unit="N s/m"),
+    Composite("controller.stride_scale", f"the stride's duration scaled at fixed duty factor: T_sw = {T_SW} s x s, "
+                                         f"T_st = {T_ST} s x s (the stride frequency divided by s, beta 0.75)",
+              _stride_scale, unit="1"),
     Composite("controller.late_foot", "how a swing that passed the AEP without a touchdown goes on (built-in "
                                       "CPGs' late_foot): vertical (straight down, the default), closed-curve (the "
                                       "curve's lower arc back to the PEP), hold (at the AEP)", _late_foot,

@@ -112,7 +112,9 @@ timeseries = []
     assert lv[~lv["settle"]]["settled"].all(), lv
     # every level change here is a jump, so the run-relative threshold has no drift to compare
     # with: use the fixed floor alone (factor = 0)
-    tr = hysteresis.detect_transitions(lv, min_jump=0.2, factor=0.0).sort_values("at", ascending=False)
+    # (the ramp ends at the jump: stay_levels = 1 asks only for the jump here; the rule's stay is
+    # tested on made-up series below)
+    tr = hysteresis.detect_transitions(lv, min_jump=0.2, factor=0.0, stay_levels=1).sort_values("at", ascending=False)
     # two consecutive falling jumps are one transition, from its onset between 3.1 and 2.8 down to 2.5
     assert tr["at"].round(6).tolist() == [2.95]
     r = tr.iloc[0]
@@ -121,11 +123,40 @@ timeseries = []
 
 def test_branches_either_side_of_a_transition():
     f = np.round(np.arange(2.0, 3.25, 0.1), 2)
-    up = levels_frame(f, np.where(f < 3.05, 3.25, 2.95), "up", "u")
+    up = levels_frame(f, np.where(f < 2.95, 3.25, 2.95), "up", "u")  # a jump that stays 3 levels
     down = levels_frame(f[::-1], np.where(f[::-1] > 2.25, 2.95 + 0.1 * (3.2 - f[::-1]) / 1.2, 3.25), "down", "d")
     lv = pd.concat([up, down], ignore_index=True)
     tr = hysteresis.detect_transitions(lv)
-    assert sorted(tr["at"].round(6)) == [2.25, 3.05]
+    assert sorted(tr["at"].round(6)) == [2.25, 2.95]
     assert set(tr.set_index("direction")["sense"].items()) == {("up", "falls"), ("down", "rises")}
     br = hysteresis.branch_values(lv, tr)
     assert min(br["upper"]) == 3.25 and max(br["lower"]) < 3.1 and min(br["lower"]) == 2.95
+
+
+def test_a_dip_that_recovers_is_no_transition():
+    """Issue 23's up ramp: 3.03 (f = 2.6), 2.88 (2.7), 3.00, 3.02, 2.97, 2.99, 2.91: a one-level dip."""
+    f = np.round(np.arange(2.6, 3.25, 0.1), 2)
+    d = [3.03, 2.88, 3.00, 3.02, 2.97, 2.99, 2.91]
+    assert len(hysteresis.detect_transitions(levels_frame(f, d), factor=0.0)) == 0
+    # a deeper dip (0.4 rad) that recovers after two levels: still none
+    d2 = [3.1, 3.1, 2.7, 2.7, 3.1, 3.1, 3.1]
+    assert len(hysteresis.detect_transitions(levels_frame(f, d2), factor=0.0)) == 0
+    # the same jump staying for three levels is one, at its onset
+    d3 = [3.1, 3.1, 2.7, 2.7, 2.72, 2.7, 2.69]
+    tr = hysteresis.detect_transitions(levels_frame(f, d3), factor=0.0)
+    assert len(tr) == 1 and tr.iloc[0]["at"] == pytest.approx(2.75) and tr.iloc[0]["stayed_levels"] == 5
+
+
+def test_a_small_or_late_jump_is_no_transition():
+    f = np.round(np.arange(2.0, 2.65, 0.1), 2)
+    assert len(hysteresis.detect_transitions(levels_frame(f, [3.1] * 3 + [2.95] * 4), factor=0.0)) == 0  # 0.15 rad
+    assert len(hysteresis.detect_transitions(levels_frame(f, [3.1] * 5 + [2.7] * 2), factor=0.0)) == 0  # 2 levels
+    assert len(hysteresis.detect_transitions(levels_frame(f, [3.1] * 4 + [2.7] * 3), factor=0.0)) == 1
+
+
+def test_the_previous_fits_up_jump_is_a_transition():
+    """3.28 -> 2.94 at f = 3.05, staying (docs/calibration.md's previous fit, 3 runs of 3)."""
+    f = np.round(np.arange(2.6, 3.45, 0.1), 2)
+    d = [3.27, 3.28, 3.29, 3.28, 3.28, 2.94, 2.93, 2.95, 2.94]
+    tr = hysteresis.detect_transitions(levels_frame(f, d))
+    assert len(tr) == 1 and tr.iloc[0]["at"] == pytest.approx(3.05) and tr.iloc[0]["sense"] == "falls"

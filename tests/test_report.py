@@ -106,15 +106,15 @@ def f_ramps(up_jump_at=None, down_jump_at=None, settled=True):
 
 
 def test_transitions_near_the_paper_are_within_far_ones_outside_missing_ones_outside():
-    r = rows_by_key(f_ramps(up_jump_at=3.05, down_jump_at=2.25))
-    assert r["trot_to_walk_f"].verdict == paper.WITHIN and "f ≈ 3.0" in r["trot_to_walk_f"].ours
+    r = rows_by_key(f_ramps(up_jump_at=2.95, down_jump_at=2.25))  # each jump stays 3 levels (2.95: 3.0..3.2)
+    assert r["trot_to_walk_f"].verdict == paper.WITHIN and "f ≈ 2.95" in r["trot_to_walk_f"].ours
     assert r["walk_to_trot_f"].verdict == paper.WITHIN and "f ≈ 2.2" in r["walk_to_trot_f"].ours
     assert r["trot_delta_13"].verdict == paper.WITHIN and r["walk_delta_13"].verdict == paper.WITHIN
     r = rows_by_key(f_ramps(up_jump_at=2.45))
     assert r["trot_to_walk_f"].verdict == paper.OUTSIDE and "f ≈ 2.4" in r["trot_to_walk_f"].ours
     assert r["walk_to_trot_f"].verdict == paper.OUTSIDE and "no walk → trot jump" in r["walk_to_trot_f"].ours
-    h = sc.headline(f_ramps(up_jump_at=3.05, down_jump_at=2.25))
-    assert any(s.startswith("Trot → walk at f ≈ 3.0") and "on the up ramp (paper 3.0)" in s for s in h.findings)
+    h = sc.headline(f_ramps(up_jump_at=2.95, down_jump_at=2.25))
+    assert any(s.startswith("Trot → walk at f ≈ 2.95") and "on the up ramp (paper 3.0)" in s for s in h.findings)
 
 
 def test_unsettled_levels_make_an_unsettled_transition_verdict():
