@@ -5,6 +5,9 @@ re-implementing it in C for an FMU would make a second body to keep equal to the
 wraps the very same BodyUnit, so the FMU and the in-process unit give the same numbers
 (tests/test_body_fmu.py checks identical events). The price: the importing machine needs a Python
 with exudyn, numba and numpy (docs/body.md); the FMU carries body_exudyn, cosim and the slave script.
+Its linux64 binary is quadruped.pythonfmu_shim's, so that hosts that are not Python run it too: it uses the
+Python of a Python host, else loads the one named by QUADRUPED_BODY_PYTHON, else the interpreter that
+built the FMU (tests/test_body_fmu_c_host.py drives it from a plain C host).
 
 The build completes pythonfmu's model description with what pythonfmu 0.7 cannot declare: every Real
 variable's unit (with its UnitDefinitions), the outputs' InitialUnknowns, FMI's spelling of NaN start
@@ -24,6 +27,8 @@ ROOT = HERE.parent
 #: the pythonfmu slave script (copied into the FMU's resources with the packages it imports)
 SLAVE = ROOT / "body_exudyn" / "fmu_slave" / "quadruped_body.py"
 PACKAGES = ("body_exudyn", "cosim")
+#: the environment variable that names the python executable a non-Python host's process embeds
+PYTHON_ENV_VAR = "QUADRUPED_BODY_PYTHON"
 
 #: SI base-unit exponents of the body's units (FMI 2.0 BaseUnit)
 BASE_UNITS: dict[str, dict[str, int]] = {
@@ -63,6 +68,7 @@ def _fix_description(xml: bytes) -> bytes:
 def build_body_fmu(out_dir: str | Path, name: str = NAME) -> Path:
     from pythonfmu.builder import FmuBuilder
     from controllers.build import deterministic_guid, write_reproducible_zip
+    from .pythonfmu_shim import wrap
     out = Path(out_dir) / f"{name}.fmu"
     with tempfile.TemporaryDirectory(prefix="bodyfmu_") as tmp:
         built = Path(FmuBuilder.build_FMU(SLAVE, dest=tmp, project_files=[ROOT / p for p in PACKAGES],
@@ -71,12 +77,14 @@ def build_body_fmu(out_dir: str | Path, name: str = NAME) -> Path:
             members = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()
                        and not i.filename.endswith((".pyc", ".nbi", ".nbc"))}
     members["modelDescription.xml"] = _fix_description(members["modelDescription.xml"])
+    members = wrap(members, PYTHON_ENV_VAR)
     return write_reproducible_zip(deterministic_guid(members), out)
 
 
 def sources() -> list[Path]:
     """What the body FMU is made from (for staleness)."""
-    files = [SLAVE, Path(__file__).resolve()]
+    from .pythonfmu_shim import sources as shim_sources
+    files = [SLAVE, Path(__file__).resolve(), *shim_sources()]
     for p in PACKAGES:
         files += sorted(f for f in (ROOT / p).rglob("*.py") if "__pycache__" not in f.parts)
     return files

@@ -156,8 +156,12 @@ def cmd_fmu_build(a) -> int:
     for name in names:
         if name not in NAMES:
             raise CliError(f"fmu build --name: unknown built-in {name!r}; built-ins: {', '.join(NAMES)}")
+    from .pythonfmu_shim import ShimError
     for name in names:
-        print(build(name, out))
+        try:
+            print(build(name, out))
+        except ShimError as e:  # no gcc or no Python headers for the body FMU's binary
+            raise CliError(f"fmu build --name {name}: {e}") from None
     return EXIT_OK
 
 
@@ -333,7 +337,8 @@ def parser() -> argparse.ArgumentParser:
                                   "compile with strict warnings and write fmus/<name>.fmu (sources included). "
                                   "PyOpenLoopGait: package controllers/py_open_loop_gait.py with pythonfmu. "
                                   "QuadrupedBody: the Exudyn body as an FMU (pythonfmu; fixed step 0.1 ms; needs "
-                                  "Python with exudyn and numba where it runs).")
+                                  "Python with exudyn and numba where it runs: a host that is not Python starts "
+                                  "$QUADRUPED_BODY_PYTHON, else the interpreter that built it).")
     b.add_argument("--name", default=None,
                    help="built-in to build: PhaseResetCPG (default), KuramotoCPG, PyOpenLoopGait or QuadrupedBody; "
                         "with --pythonfmu, the FMU's file name (default: the script's Fmi2Slave class)")

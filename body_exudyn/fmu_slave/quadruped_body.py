@@ -4,7 +4,9 @@ Every variable of BodyUnit, with its name, type, causality, variability, unit an
 communication step of 0.1 ms (canHandleVariableCommunicationStepSize = false; the body's explicit RK4 is
 established stable at that step, docs/body.md). The FMU carries this script, body_exudyn and cosim in
 resources/; the importing machine needs a Python 3.11 with exudyn (1.13), numba and numpy (docs/body.md,
-"The body as an FMU"). Built by `cosim fmu build --name QuadrupedBody` (quadruped/body_fmu.py).
+"The body as an FMU"): a Python host's own, else, in a host that is not Python, the one the FMU's binary
+(quadruped/native/pythonfmu_shim.c) starts: QUADRUPED_BODY_PYTHON, else the interpreter that built the FMU.
+Built by `cosim fmu build --name QuadrupedBody` (quadruped/body_fmu.py).
 """
 from __future__ import annotations
 
