@@ -15,7 +15,6 @@ import math
 import os
 import re
 import shutil
-import stat
 import subprocess
 import sys
 import venv
@@ -54,8 +53,6 @@ def extracted(body_fmu, tmp_path_factory) -> Path:
     """The FMU unpacked once (the first instantiation compiles the numba kernels into its resources)."""
     d = tmp_path_factory.mktemp("bodyfmu_c_x")
     zipfile.ZipFile(body_fmu).extractall(d)
-    for so in (d / "binaries" / "linux64").glob("*.so"):
-        so.chmod(so.stat().st_mode | stat.S_IXUSR)
     return d
 
 

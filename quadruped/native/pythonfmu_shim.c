@@ -25,13 +25,17 @@
  * never destroys a thread state that pybind11 may have cached.
  *
  * Python is never finalised: numpy, numba and Exudyn cannot be initialised twice in one process, and a
- * host may load the FMU again; libpython is opened RTLD_NODELETE for that reason. The export library, on
- * the contrary, must be unloaded before the process exits: pythonfmu 0.7 keeps its interpreter state in a
- * global std::shared_ptr that a library destructor resets, and at exit() the C++ static destructor runs
- * first, so the reset releases freed memory (valgrind: "Invalid read ... in finalizePythonInterpreter";
- * then "free(): corrupted unsorted chunks" in a later library's destructor). dlclose() runs the two in the
- * safe order, so the shim unloads the export library from an atexit handler registered after loading it
- * (handlers run last-in first-out: before the library's own; and also when the host dlclose()s the shim).
+ * host may load the FMU again; libpython is opened RTLD_NODELETE for that reason.
+ *
+ * pythonfmu 0.7 keeps its interpreter state in a global std::shared_ptr that its library destructor
+ * resets (finalizePythonInterpreter). The library has GNU-unique symbols, so glibc never unloads it, and
+ * at exit() its C++ static destructor runs before that library destructor: the reset then releases the
+ * freed control block again (valgrind: "Invalid read of size 4 at finalizePythonInterpreter ... inside a
+ * block of size 128 free'd"; depending on the heap, "free(): corrupted unsorted chunks" in a later
+ * library's destructor) -- in every host, fmpy included, once an instance was made. The shim calls
+ * finalizePythonInterpreter itself from an atexit handler registered after loading the library: handlers
+ * run last-in first-out, so that runs while the shared_ptr is alive and leaves it empty, and the two
+ * later resets find nothing to release. The same handler runs when a host dlclose()s the shim.
  *
  * Failure (no such interpreter, no shared libpython, another Python version than the one this binary was
  * compiled for, a missing resources folder, an import error in the slave) makes fmi2Instantiate log a
@@ -359,11 +363,14 @@ static void *load_libpython(const char *exe, const char *origin, char *err, size
 
 static void *export_library;
 
-/* at exit, or when the host unloads the shim: pythonfmu's library goes first, by dlclose (head of file) */
-static void unload_export_library(void)
+/* at exit, or when the host unloads the shim: pythonfmu's interpreter state reset while it is alive (head
+ * of this file); its PyState only joins a thread that has long ended, as Python was running before it */
+static void release_export_library(void)
 {
     if (!export_library) return;
-    memset(&fwd, 0, sizeof fwd); /* any later call is refused, not sent to unmapped code */
+    void (*finalize)(void) = (void (*)(void))dlsym(export_library, "finalizePythonInterpreter");
+    if (finalize) finalize();
+    memset(&fwd, 0, sizeof fwd); /* any later call is refused, not sent to a library being torn down */
     state = 0;
     dlclose(export_library);
     export_library = NULL;
@@ -386,7 +393,7 @@ static int bind_export_library(char *err, size_t en)
         return 0;
     }
     export_library = lib;
-    atexit(unload_export_library); /* see the head of this file */
+    atexit(release_export_library); /* see the head of this file */
 #define BIND(field) \
     if (!(fwd.field = (__typeof__(fwd.field))dlsym(lib, "fmi2" #field))) { \
         snprintf(err, en, "%s has no fmi2" #field, path); \
