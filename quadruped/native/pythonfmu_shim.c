@@ -543,8 +543,8 @@ FMI2_Export void fmi2FreeInstance(fmi2Component c)
     fwd.FreeInstance(c);
 }
 
-/* Every other function: refuse a NULL instance (or one that never came from here), else pin the calling
- * thread's Python state and forward. */
+/* Every other function: refuse a NULL instance (what a failed fmi2Instantiate leaves a careless host with;
+ * pythonfmu would dereference it), else pin the calling thread's Python state and forward. */
 #define FORWARD(field, params, args)                  \
     FMI2_Export fmi2Status fmi2##field params         \
     {                                                 \
