@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import identity as ident
+from .errors import ExecutionError  # noqa: F401  (raised here, re-exported)
 from .child import Child, ChildCrashed, ChildError, ChildTimeout, NeedsFreshProcess, pool, shared_child
 from .config import RunConfig
 from .fmu_cache import stored_fmu
@@ -51,10 +52,6 @@ BLAS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREAD
 KILL_GRACE_S = 30.0
 SCHEDULER_TIMEOUT_S = 10.0
 _ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://[^\s/]+$")
-
-
-class ExecutionError(Exception):
-    """A study cannot start here (a bad option, an unreachable scheduler, a folder of another identity)."""
 
 
 #: How often a run is retried when its process was killed from outside (SIGKILL: the out-of-memory

@@ -29,34 +29,7 @@ import traceback
 from multiprocessing.connection import Connection
 from typing import Any, Callable
 
-
-class ChildCrashed(Exception):
-    """The child died while running a task."""
-
-    def __init__(self, returncode: int | None):
-        self.returncode = returncode
-        if returncode is not None and returncode < 0:
-            try:
-                name = signal.Signals(-returncode).name
-            except ValueError:
-                name = "unknown"
-            self.reason = f"crash: signal {-returncode} ({name})"
-        else:
-            self.reason = f"crash: the run's process exited with code {returncode}"
-        super().__init__(self.reason)
-
-
-class ChildTimeout(Exception):
-    """The task ran longer than its wall-clock limit; the child was killed."""
-
-
-class ChildError(Exception):
-    """The task raised; the message carries the exception and the end of its traceback."""
-
-
-class NeedsFreshProcess(Exception):
-    """Raised by a task that cannot run in this (already used) process; the parent retries it once
-    in a new one."""
+from .errors import ChildCrashed, ChildError, ChildTimeout, NeedsFreshProcess  # noqa: F401  (re-exported)
 
 
 _CHILD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",

@@ -14,6 +14,8 @@ import zipfile
 import zlib
 from pathlib import Path
 
+from .errors import FmuLoadError
+
 
 def cache_root() -> Path:
     root = Path(tempfile.gettempdir()) / f"cosim-fmu-{os.getuid()}"
@@ -47,7 +49,6 @@ def extract_once(path: Path, digest: str, unit_name: str = "fmu") -> Path:
                 z.extractall(tmp)
         except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as e:
             shutil.rmtree(tmp, ignore_errors=True)
-            from .fmu_unit import FmuLoadError
             raise FmuLoadError(unit_name, "load", f"{path}: damaged FMU archive ({type(e).__name__}: {e})") from None
         try:
             os.replace(tmp, target)  # atomic: another process may race us

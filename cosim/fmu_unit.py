@@ -20,20 +20,13 @@ from typing import Mapping
 import numpy as np
 
 from . import ccall
+from .errors import FmuLoadError, FmuProcessConflict  # noqa: F401  (raised here, re-exported)
 from .fmu_cache import extract_once, sha256_file
 from .unit import (Causality, Getter, Setter, StepFailed, Unit, UnitError, UnitState, Variability,
                    Variable, VarType)
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 _WARNING = 1
-
-
-class FmuLoadError(UnitError):
-    """The file is missing, not an FMU, or not an FMI 2.0 co-simulation FMU."""
-
-
-class FmuProcessConflict(FmuLoadError):
-    """This FMU cannot share the process with an FMU loaded before (see ``check_python_module``)."""
 
 
 #: pythonfmu script module name -> sha256 of the FMU that imported it into this process

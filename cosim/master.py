@@ -40,6 +40,7 @@ from typing import Callable, Mapping, Sequence
 import numba
 import numpy as np
 
+from .errors import CosimError
 from .system import System
 from .unit import StepFailed, Unit, UnitError, Variable, VarType
 
@@ -54,8 +55,9 @@ class RunStatus(str, enum.Enum):
     FAILED = "failed"
 
 
-class StopRun(Exception):
-    """Raised by an observer to end a run early; ``status`` says whether that is a success."""
+class StopRun(CosimError):
+    """Raised by an observer to end a run early; ``status`` says whether that is a success. Not an
+    error (a stopper's verdict), but under the core's root like everything the core raises."""
 
     def __init__(self, reason: str, status: RunStatus = RunStatus.OK):
         self.reason, self.status = reason, status

@@ -32,16 +32,14 @@ from pathlib import Path
 
 import pandas as pd
 
+from .errors import ResultsError  # noqa: F401  (raised here, re-exported)
+
 MANIFEST = "manifest.json"
 
 #: Failure reasons that say nothing about the run itself (wall clock, a dead process, a task that
 #: never ran): a rerun of the study retries them. Other failures (fall, nan, bad parameters) are
 #: results and are kept unless ``--retry-failed`` is given.
 TRANSIENT_REASONS = ("timeout", "worker-death", "task-error", "crash", "interrupted")
-
-
-class ResultsError(Exception):
-    """A problem with an output folder (not a cosim folder, damaged, locked, read-only); names the path."""
 
 
 def is_transient(reason: str) -> bool:

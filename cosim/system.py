@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from .errors import ValidationError  # noqa: F401  (raised here, re-exported)
 from .unit import Causality, Unit, Variability, VarType
 
 #: Explicit type conversions a connection may declare.
@@ -46,16 +47,6 @@ class Connection:
     @property
     def dst_var(self) -> str:
         return self.dst.split(".", 1)[1]
-
-
-class ValidationError(Exception):
-    """All problems found, each naming the unit, the variable and the study file."""
-
-    def __init__(self, problems: list[str], source: str = ""):
-        self.problems = problems
-        self.source = source
-        head = f"{source}: " if source else ""
-        super().__init__(head + f"{len(problems)} problem(s):\n  - " + "\n  - ".join(problems))
 
 
 @dataclass

@@ -31,6 +31,8 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .errors import StepFailed, UnitError, UnitStateError  # noqa: F401  (the contract's errors)
+
 
 class VarType(str, enum.Enum):
     REAL = "Real"
@@ -78,26 +80,6 @@ class UnitState(enum.Enum):
     INITIALIZED = "initialized"
     FAILED = "failed"
     TERMINATED = "terminated"
-
-
-class UnitError(Exception):
-    """An error that names the unit and the call (and the variable, when there is one)."""
-
-    def __init__(self, unit: str, call: str, message: str):
-        self.unit, self.call, self.message = unit, call, message
-        super().__init__(f"unit '{unit}': {call}: {message}")
-
-
-class UnitStateError(UnitError):
-    """A call made out of the contract's order."""
-
-
-class StepFailed(UnitError):
-    """A step could not be completed; ``reason`` says why (e.g. 'nan', 'fall', 'fmu-error')."""
-
-    def __init__(self, unit: str, reason: str, message: str):
-        self.reason = reason
-        super().__init__(unit, "step", f"{reason}: {message}")
 
 
 Getter = Callable[[], None]

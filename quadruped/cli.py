@@ -12,11 +12,13 @@ import os
 import sys
 from pathlib import Path
 
+from cosim.errors import CosimError
+
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_RUNS_FAILED, EXIT_NONCONFORMING, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 
 
-class CliError(Exception):
-    pass
+class CliError(CosimError):
+    """Bad use of the command line (an option, a combination of options)."""
 
 
 def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
@@ -149,7 +151,7 @@ def cmd_fmu_build(a) -> int:
             raise CliError("fmu build: give --pythonfmu SCRIPT or --all, not both")
         try:
             print(build_python_fmu(out, a.name, script=a.pythonfmu))
-        except (ValueError, SyntaxError) as e:
+        except (FileNotFoundError, ValueError, SyntaxError) as e:
             raise CliError(f"fmu build --pythonfmu {a.pythonfmu}: {e}") from None
         return EXIT_OK
     names = list(NAMES) if a.all else [a.name or "PhaseResetCPG"]
@@ -376,17 +378,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cosim.batch import ExecutionError
-    from cosim.fmu_unit import FmuLoadError
-    from cosim.results import ResultsError
-    from cosim.system import ValidationError
-    from cosim.unit import UnitError
-    from .study import StudyError
     args = parser().parse_args(argv)
     try:
         return args.fn(args)
-    except (StudyError, ValidationError, UnitError, FmuLoadError, FileNotFoundError, CliError, ResultsError,
-            ExecutionError) as e:
+    except CosimError as e:  # bad input: the core's errors and the application's (StudyError, CliError) alike
         print(f"cosim: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. `cosim inspect X | head`

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cosim.errors import ResultsError
+
 from . import figures
 from .report import _html_table, _page
 
@@ -226,7 +228,7 @@ def calibration_html(out_dir: Path, folder: Path) -> str:
     table = calibration_tables(out_dir)["calibration"]
     ok = table[table["state"] == "COMPLETE"]
     if not len(ok):
-        raise FileNotFoundError(f"{out_dir}: no completed trial yet")
+        raise ResultsError(f"{out_dir}: no completed trial yet")
     best = ok.loc[ok["score"].idxmin()]
     tdir = folder / "tables"
     tdir.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cosim.results import ResultStore  # noqa: E402
+from cosim.results import ResultsError, ResultStore  # noqa: E402
 
 from . import analysis, figures, hysteresis  # noqa: E402
 from . import scorecard as sc  # noqa: E402
@@ -312,7 +312,7 @@ class Report:
         self.out_dir = Path(out_dir)
         self.d = sc.load(self.out_dir)
         if not len(self.d.runs):
-            raise FileNotFoundError(f"{self.out_dir}: no completed runs (no parts/*/run.json)")
+            raise ResultsError(f"{self.out_dir}: no completed runs (no parts/*/run.json)")
         self.rows = sc.score(self.d)
         self.headline = sc.headline(self.d, self.rows)
         self.tables = _tables(self.d, self.rows)

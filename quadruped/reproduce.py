@@ -113,13 +113,14 @@ def reproduce(out: Path, quick: bool = False, setting: Path | None = None, strea
 def combined_scorecard(folders: list[Path]) -> pd.DataFrame:
     """One row per paper quantity and study that measures it (in REFERENCE's order); a quantity no
     study measures gets one 'not measured' row."""
+    from cosim.errors import ResultsError
     from . import scorecard as sc
     rows = []
     cards = {}
     for f in folders:
         try:
             cards[f.name] = sc.scorecard(f)
-        except FileNotFoundError:
+        except ResultsError:  # a folder that is not (yet) a study's: no row of its own
             continue
     for q in QUANTITIES:
         got = [(name, r) for name, card in cards.items() for _, r in card[card["key"] == q.key].iterrows()

@@ -24,6 +24,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from cosim.errors import CosimError
 from cosim.config import ObserverSpec, Ramp, Record, RunConfig, ScheduleEvent, UnitSpec
 from cosim.system import Connection
 
@@ -72,7 +73,7 @@ DEFAULT_TIMESERIES = ["body.x_1", "body.x_3", "body.euler_1", "body.euler_2", "b
                       "controller.phase_1", "controller.phase_2", "controller.phase_3", "controller.phase_4"]
 
 
-class StudyError(Exception):
+class StudyError(CosimError):
     """A problem in a study file: names the file and the field."""
 
     def __init__(self, path: str | Path, fld: str, message: str):
