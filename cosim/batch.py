@@ -42,7 +42,6 @@ from .fmu_cache import stored_fmu
 from .master import RunStatus
 from .results import (FolderLock, ResultStore, check_out_dir, git_commit, is_transient, package_versions,
                       read_manifest, write_json)
-from .run import identify
 
 PROGRESS_TOPIC = "cosim-progress"
 BLAS_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -95,13 +94,16 @@ class Batch:
     runs: list[PlannedRun]
     about: dict = field(default_factory=dict)
     source: str = ""  # the study file, for error messages
+    #: distributions whose versions the manifest records besides the core's (the application's own,
+    #: the libraries its units compute with)
+    packages: tuple[str, ...] = ()
 
 
 def plan_runs(configs: list[RunConfig]) -> list[PlannedRun]:
     """Give every configuration its full identity and the run id hashed from it."""
     out = []
     for cfg in configs:
-        cfg, idn, rid = identify(cfg)
+        cfg, idn, rid = ident.identify(cfg)
         out.append(PlannedRun(rid, cfg, idn))
     return out
 
@@ -114,7 +116,7 @@ def manifest(batch: Batch) -> dict:
         "runs": [{"run_id": r.run_id, "index": r.config.index, "config": r.config.to_dict(), "identity": r.identity}
                  for r in batch.runs],
         "fmus": fmus,
-        "versions": package_versions(),
+        "versions": package_versions(batch.packages),
         "git_commit": git_commit(),
     }
 

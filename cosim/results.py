@@ -29,6 +29,7 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
+from typing import Iterable
 
 import pandas as pd
 
@@ -352,10 +353,16 @@ def git_commit() -> str:
         return "unknown"
 
 
-def package_versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for p in ("quadruped-cosim", "fmpy", "exudyn", "numpy", "pandas", "pyarrow", "numba", "matplotlib",
-              "dask", "distributed"):
+#: The distributions the core itself computes with; an application adds its own (Batch.packages).
+CORE_PACKAGES = ("fmpy", "numpy", "pandas", "pyarrow", "numba", "dask", "distributed")
+
+
+def package_versions(packages: Iterable[str] = ()) -> dict[str, str]:
+    """Python's version, the core's (``cosim``), and each installed distribution of the core's own and
+    of ``packages`` (the caller's: its application, the libraries its units compute with)."""
+    from . import __version__
+    out = {"python": platform.python_version(), "cosim": __version__}
+    for p in dict.fromkeys((*CORE_PACKAGES, *packages)):
         try:
             out[p] = metadata.version(p)
         except metadata.PackageNotFoundError:

@@ -3,125 +3,30 @@
 Nothing here knows an application: units are built from their import path or FMU file,
 observers from their import path, and the results are whatever tables the observers produce
 (e.g. ``events`` from an application's recorder, ``timeseries`` from the generic recorder).
-
-Also the run's identity (cosim.identity): its configuration plus, for each unit, everything
-that determines its behaviour, hashed into the run id.
+The run's identity is cosim.identity's.
 """
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, replace
-from functools import lru_cache
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import pandas as pd
 
-from . import identity as ident
 from .config import RunConfig, UnitSpec
-from .fmu_cache import sha256_file
-from .fmu_unit import FmuProcessConflict, FmuUnit, fmu_identity
+from .errors import NeedsFreshProcess
+from .fmu_unit import FmuProcessConflict, FmuUnit
+from .identity import identity_mismatch
 from .master import Master, Observer, RunStatus
 from .observers import ParameterSchedule, ProgressEmitter, TimeseriesRecorder, WallClockLimit, resolve
 from .system import System, ValidationError
 from .unit import StepFailed, Unit, UnitError
 
-#: Modules of this package whose code decides a run's numbers: their source is part of every
-#: run's identity (the analysis of results is not).
-RESULT_MODULES = ("unit.py", "fmu_unit.py", "system.py", "master.py", "observers.py", "run.py", "config.py")
-
-
 @dataclass
 class RunOutput:
     row: dict
     tables: dict[str, pd.DataFrame]
-
-
-# ---------------------------------------------------------------- identity
-
-def orchestrator_identity() -> dict:
-    here = Path(__file__).resolve().parent
-    return {"version": ident.package_version("quadruped-cosim"),
-            "source": ident.source_hash(tuple(str(here / m) for m in RESULT_MODULES))}
-
-
-@lru_cache(maxsize=4096)
-def _python_unit_identity(type_path: str, name: str, params: str) -> str:
-    cls = resolve(type_path)
-    values = json.loads(params)
-    try:
-        unit = cls(name)
-        unit.set_parameters(values)
-        return ident.canonical_json(unit.identity())
-    except UnitError:  # the run will fail at set-up, naming the parameter; it still needs an identity
-        idn = cls(name).identity()
-        idn["parameters"].update(values)
-        return ident.canonical_json({**idn, "rejected": True})
-
-
-def unit_identity(spec: UnitSpec) -> dict:
-    """What about this unit determines its results: an FMU's sha256 and parameter values, or a Python
-    unit's own ``identity()`` (class, parameters with defaults, its code's version)."""
-    if spec.fmu:
-        return fmu_identity(Path(spec.fmu), dict(spec.parameters), spec.fmu_sha256 or None)
-    return json.loads(_python_unit_identity(spec.type, spec.name, json.dumps(dict(spec.parameters),
-                                                                             sort_keys=True)))
-
-
-def with_fmu_hashes(cfg: RunConfig) -> RunConfig:
-    return cfg.with_units(tuple(replace(u, fmu_sha256=u.fmu_sha256 or sha256_file(Path(u.fmu))) if u.fmu else u
-                                for u in cfg.units))
-
-
-@lru_cache(maxsize=256)
-def observer_identity(type_path: str) -> str:
-    """The source of an observer's module: observers write results (an application's landing events),
-    so their code is part of what determines a run's tables."""
-    import importlib.util
-    module = type_path.split(":", 1)[0]
-    try:
-        spec = importlib.util.find_spec(module)
-    except (ImportError, ValueError):
-        spec = None
-    if spec is None or not spec.origin or not Path(spec.origin).is_file():
-        return f"unresolved:{module}"  # the run fails at set-up, naming the observer
-    return ident.source_hash((spec.origin,))
-
-
-def run_identity(cfg: RunConfig) -> dict:
-    """Everything that determines a run's result: its configuration (without file paths), every unit's
-    identity, the observers' code and the orchestrator's code."""
-    return {**ident.run_identity(cfg.identity_dict(), {u.name: unit_identity(u) for u in cfg.units}),
-            "observers": {o.type: observer_identity(o.type) for o in cfg.observers},
-            "orchestrator": orchestrator_identity()}
-
-
-def identify(cfg: RunConfig) -> tuple[RunConfig, dict, str]:
-    """(cfg with FMU hashes, identity, run id)."""
-    cfg = with_fmu_hashes(cfg)
-    idn = run_identity(cfg)
-    return cfg, idn, ident.run_id(idn)
-
-
-def identity_mismatch(cfg: RunConfig, identity: dict) -> str:
-    """The part of a run's identity that this process's code would not reproduce ('' if none)."""
-    if not identity:
-        return ""
-    if identity.get("orchestrator") != orchestrator_identity():
-        return "the orchestrator's code"
-    for o in cfg.observers:
-        if identity.get("observers", {}).get(o.type) != observer_identity(o.type):
-            return f"observer {o.type}: its code"
-    for spec in cfg.units:
-        if spec.fmu:
-            continue
-        want = identity.get("units", {}).get(spec.name, {})
-        have = unit_identity(spec)
-        for key in ("source", "version", "class") + tuple(k for k in have if k not in ("parameters", "kind")):
-            if want.get(key) != have.get(key):
-                return f"unit '{spec.name}': {key}"
-    return ""
 
 
 # ---------------------------------------------------------------- building
@@ -234,7 +139,6 @@ def child_task(cfg: RunConfig, run_id: str, identity: dict, source: str, timeout
     """One run inside a cosim.child process: its Parquet parts, encoded where it ran."""
     import os
     import socket
-    from .child import NeedsFreshProcess
     emit(("start", run_id, os.getpid(), socket.gethostname()))
     mismatch = identity_mismatch(cfg, identity)
     if mismatch:  # a remote worker with other code would compute another model under this run's id
@@ -274,7 +178,6 @@ def check_setups(cfgs: Sequence[RunConfig], source: str, emit=None) -> list[str]
             problems += e.problems
             continue
         except FmuProcessConflict:
-            from .child import NeedsFreshProcess
             raise NeedsFreshProcess("pythonfmu module conflict") from None
         except Exception as e:
             problems.append(f"run {cfg.index}: cannot set up the units: {e}")

@@ -41,6 +41,7 @@ from cosim.results import ResultStore, check_out_dir, write_json, write_parquet
 from . import metrics as M
 from . import parameters as P
 from .analysis import circ_diff
+from .provenance import PACKAGES
 
 #: e_i of a metric that could not be measured
 MISSING_ERROR = 10.0
@@ -178,7 +179,8 @@ def plan_evaluations(study, param_sets: list[dict[str, Any]], specs: list[M.Metr
 
 def evaluations_batch(study, ev: Evaluations, name: str, about: dict) -> Batch:
     return Batch(name, ev.planned(), {**about, "evaluations": ev.run_index(),
-                                      "parameter_sets": dict(zip(ev.keys, ev.params))}, source=str(study.path))
+                                      "parameter_sets": dict(zip(ev.keys, ev.params))}, source=str(study.path),
+                 packages=PACKAGES)
 
 
 def metric_values(ev: Evaluations, store: ResultStore, specs: list[M.MetricSpec]) -> pd.DataFrame:

@@ -14,6 +14,7 @@ from cosim.child import ChildCrashed, ChildError, shared_child
 from cosim.results import ResultStore
 from cosim.system import ValidationError
 
+from .provenance import PACKAGES
 from .study import Study, StudyError, load_study
 
 
@@ -24,7 +25,7 @@ def batch(study: Study) -> Batch:
     if study.kind == "sensitivity":  # the samples' evaluations, with which runs make which metric
         from .identify import sensitivity_batch
         return sensitivity_batch(study, about)
-    return Batch(study.name, plan_runs(study.runs()), about, source=str(study.path))
+    return Batch(study.name, plan_runs(study.runs()), about, source=str(study.path), packages=PACKAGES)
 
 
 def prestart(study: Study, workers: int = 1) -> None:

@@ -275,4 +275,5 @@ def ssp_batch(path: Path):
     cfg = ssp_run_config(path)
     about = {"study_file": str(path), "study_text": "", "quick": False, "kind": "single", "ssp": True,
              "analysis": {"n_strides": 10, "tol_rad": 0.05, "skip_s": 0.0, "bandwidth_rad": 0.15}}
-    return Batch(cfg.study, plan_runs([cfg]), about, source=str(path))
+    from .provenance import PACKAGES
+    return Batch(cfg.study, plan_runs([cfg]), about, source=str(path), packages=PACKAGES)

@@ -3,8 +3,10 @@ third unit inserted by a study file alone, the return map through the contract's
 from __future__ import annotations
 
 import ast
+import io
 import math
 import shutil
+import tokenize
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +53,42 @@ def test_package_imports_follow_the_dependency_rule_and_have_no_cycle():
             del left[p]
     # the body is named by the default system file, not imported by the application's code paths
     assert 'type = "body_exudyn:BodyUnit"' in (ROOT / "quadruped" / "system.toml").read_text()
+
+
+#: what the core must not name in its code (its comments and docstrings may, to explain)
+APPLICATION_NAMES = ("quadruped", "exudyn", "body_exudyn", "controllers")
+
+
+def code_tokens(path: Path) -> list[tuple[int, str]]:
+    """(line, text) of every name and string literal of a module's code: comments and docstrings left out."""
+    src = path.read_text()
+    docs = set()
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
+                docs.add((first.lineno, first.col_offset))
+    return [(t.start[0], t.string) for t in tokenize.generate_tokens(io.StringIO(src).readline)
+            if t.type in (tokenize.NAME, tokenize.STRING) and t.start not in docs]
+
+
+def application_names(path: Path) -> list[str]:
+    return [f"{path.name}:{line}: {text[:60]}" for line, text in code_tokens(path)
+            if any(n in text.lower() for n in APPLICATION_NAMES)]
+
+
+def test_the_core_names_no_application_in_its_code(tmp_path):
+    """The core takes what it records of an application (package names, versions) from the caller:
+    none of the application's names appears in cosim/'s code."""
+    found = [hit for f in sorted((ROOT / "cosim").rglob("*.py")) for hit in application_names(f)]
+    assert not found, found
+    # the scan tells code from prose: a name in a string or an identifier is found, one in a comment or
+    # a docstring is not
+    probe = tmp_path / "probe.py"
+    probe.write_text('"""The quadruped\'s core."""\n# exudyn\ndef f():\n    """controllers"""\n'
+                     '    return "exudyn", quadruped_x\n')
+    assert application_names(probe) == ["probe.py:5: \"exudyn\"", "probe.py:5: quadruped_x"]
 
 
 @pytest.fixture(scope="module")

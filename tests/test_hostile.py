@@ -139,7 +139,7 @@ def test_fmu_rebuilt_from_changed_c_is_a_changed_identity(done, tmp_path, capsys
 def test_changed_body_default_changes_the_run_id(cpg_fmu, monkeypatch, tmp_path):
     """A default that changes in the body's code changes the identity (defaults included)."""
     from body_exudyn.params import BodyParams
-    from cosim import run
+    from cosim import identity
     from quadruped.runs import batch
     from quadruped.study import load_study
     a = batch(load_study(study(tmp_path, cpg_fmu))).runs[0]
@@ -147,9 +147,9 @@ def test_changed_body_default_changes_the_run_id(cpg_fmu, monkeypatch, tmp_path)
     fields = [f for f in BodyParams.__dataclass_fields__ if f != "joint"]
     defaults[fields.index("kappa_leg")] = 30.0
     monkeypatch.setattr(BodyParams.__init__, "__defaults__", tuple(defaults))
-    run._python_unit_identity.cache_clear()
+    identity._python_unit_identity.cache_clear()
     b = batch(load_study(study(tmp_path, cpg_fmu))).runs[0]
-    run._python_unit_identity.cache_clear()
+    identity._python_unit_identity.cache_clear()
     assert a.run_id != b.run_id
     assert b.identity["units"]["body"]["parameters"]["kappa_leg"] == 30.0
     assert a.identity["units"]["body"]["parameters"]["kappa_leg"] == 10.0

@@ -205,8 +205,7 @@ def replace_index(cfg: RunConfig, index: int) -> RunConfig:
 def test_an_observers_code_is_part_of_the_run_identity(tmp_path, monkeypatch):
     """Observers write results (e.g. landing events): editing one's module changes every run id that
     uses it, so a cached result of the old code is never reused."""
-    from cosim.identity import source_hash
-    from cosim.run import identify, observer_identity
+    from cosim.identity import identify, observer_identity, source_hash
     mod = tmp_path / "my_observer.py"
     mod.write_text("from cosim.master import Observer\nclass Count(Observer):\n    pass\n")
     monkeypatch.syspath_prepend(str(tmp_path))
