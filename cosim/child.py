@@ -32,7 +32,8 @@ from typing import Any, Callable
 from .errors import ChildCrashed, ChildError, ChildTimeout, NeedsFreshProcess  # noqa: F401  (re-exported)
 
 
-_CHILD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+#: One thread per numerical library in a run process: the runs are the parallelism.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1"}
 
 
@@ -40,7 +41,7 @@ class Child:
     """One child process; ``call`` runs ``module:function(*args, emit=..., **kwargs)`` in it."""
 
     def __init__(self, env: dict[str, str] | None = None):
-        self.env = {**os.environ, **_CHILD_ENV, **(env or {})}
+        self.env = {**os.environ, **SINGLE_THREAD_ENV, **(env or {})}
         self._proc: subprocess.Popen | None = None
         self._conn: Connection | None = None
 
@@ -188,11 +189,18 @@ def pool(n: int, preload: tuple[str, ...] | None = None) -> list[Child]:
 
 # ---------------------------------------------------------------- the child's side
 
-def _watch_parent(parent_pid: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent_pid:
-            os._exit(0)
+def exit_with_parent(parent_pid: int, period_s: float = 1.0) -> threading.Thread:
+    """Exit this process (``os._exit(0)``) once its parent ``parent_pid`` is gone: a watcher thread
+    that polls the parent pid. The one orphan watcher of the core: a run process whose orchestrator
+    died, and an embedded Dask cluster's worker whose client died, both end alone."""
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent_pid:
+                os._exit(0)
+    t = threading.Thread(target=watch, name="exit-with-parent", daemon=True)
+    t.start()
+    return t
 
 
 def _resolve(target: str) -> Callable:
@@ -202,7 +210,7 @@ def _resolve(target: str) -> Callable:
 
 def serve(fd: int, parent_pid: int, preload: tuple[str, ...] = ()) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the child
-    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    exit_with_parent(parent_pid)
     conn = Connection(fd)
     for mod in preload:  # warm: import now, while the parent prepares the first task
         try:

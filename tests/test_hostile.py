@@ -301,7 +301,7 @@ def test_segfault_in_a_study_fails_only_its_run(tmp_path, capsys, faulty, mode):
 
 
 def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path, capsys, faulty, monkeypatch):
-    monkeypatch.setattr("cosim.batch.KILL_GRACE_S", 1.0)
+    monkeypatch.setattr("cosim.batch.executor.KILL_GRACE_S", 1.0)
     p = grid(tmp_path, faulty["hang"], heights=(0.015, 0.02))
     t0 = time.time()
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress", "--timeout", "1")

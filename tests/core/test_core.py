@@ -181,20 +181,43 @@ class _Tty:
         pass
 
 
-def test_progress_is_one_line_per_decile_off_a_terminal_and_a_bar_on_one(tmp_path):
+def test_progress_is_one_line_per_finished_run_off_a_terminal_and_a_bar_on_one(tmp_path):
     import io
     import re
     runs = plan_runs([replace_index(chain(steps=20, k=float(k)), k) for k in range(20)])
     log = io.StringIO()
-    run_batch(Batch("deciles", runs), tmp_path / "a", progress=True, stream=log, serial=True)
+    run_batch(Batch("lines", runs), tmp_path / "a", progress=True, stream=log, serial=True)
     lines = [l for l in log.getvalue().splitlines() if l.startswith("runs: ")]
-    assert [int(re.search(r"\((\d+)%\)", l).group(1)) for l in lines] == list(range(10, 101, 10))
+    # every run sends progress messages while it runs: still one line per change of the finished count
+    assert [int(re.match(r"runs: (\d+)/20 done", l).group(1)) for l in lines] == list(range(1, 21))
     assert lines[-1].startswith("runs: 20/20 done (100%), 0 failed")
     tty = _Tty()
     run_batch(Batch("bar", runs), tmp_path / "b", progress=True, stream=tty, serial=True)
     text = "".join(tty.parts)
     assert "20/20 runs" in text and "failed 0" in text and "\r" in text  # tqdm redraws one line
     assert not any(l.startswith("runs: ") for l in text.splitlines())
+
+
+def test_progress_counts_failures_and_writes_nothing_between_finishes():
+    import io
+    from cosim.batch.progress import Progress
+    log = io.StringIO()
+    bar = Progress(3, log, enabled=True)
+    bar.started("a")
+    for k in range(50):
+        bar.advanced("a", k / 50)
+    bar.update(force=True)
+    assert log.getvalue() == ""  # nothing finished yet
+    bar.finished("a", ok=True)
+    bar.started("b")
+    bar.advanced("b", 0.5)
+    bar.update(force=True)
+    bar.finished("b", ok=False)
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("runs: 1/3 done (33%), 0 failed") and lines[1].startswith("runs: 2/3 done (67%), 1 failed")
+    assert bar.running == {} and (bar.done, bar.failed) == (1, 1)
 
 
 def replace_index(cfg: RunConfig, index: int) -> RunConfig:
