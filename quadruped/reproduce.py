@@ -19,7 +19,7 @@ import pandas as pd
 
 from .paper import NOT_MEASURED, QUANTITIES, VERDICTS
 from .paths import project_root
-from .study import StudyError, _deep_merge, parse_study
+from .study import StudyError, deep_merge, parse_study
 
 #: the studies of the paper's figures, in the paper's order
 STUDIES = ("fig5_waist_stiffness", "fig6_duty_factor", "fig7_return_maps", "fig8_body_parameters")
@@ -57,7 +57,7 @@ def merged_study(src: Path, setting: dict, dest: Path) -> Path:
     for name, t in data.items():
         if isinstance(t, dict) and t.get("fmu", "").endswith(".fmu") and not Path(t["fmu"]).is_absolute():
             t["fmu"] = str((src.parent / t["fmu"]).resolve())
-    data = _deep_merge(data, setting)
+    data = deep_merge(data, setting)
     q = data.get("quick", {})  # the quick variant must not undo the setting
     for unit, t in setting.items():
         if isinstance(q.get(unit), dict) and isinstance(q[unit].get("parameters"), dict):

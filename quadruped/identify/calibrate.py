@@ -1,0 +1,282 @@
+"""``kind = "calibrate"``: optuna (TPE, CMA-ES or random) proposes parameter sets within
+``[calibrate.parameters]``; each trial's score is the distance D of its metrics to
+``[calibrate.targets]`` (quadruped.identify.targets). Trials run ``batch`` at a time (ask and tell),
+each batch of evaluations one cosim batch in ``evaluations/batch-K/`` (resumable); the optimisation
+lives in ``optuna.journal`` in the results folder; each batch's sampler is seeded with seed + K."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cosim.batch import run_batch
+from cosim.results import ResultStore, check_out_dir, write_json, write_parquet
+
+from .. import metrics as M
+from .. import parameters as P
+from .evaluations import Evaluations, cached, evaluation_cost_s, evaluations_batch, metric_values, plan_evaluations
+from .space import IdentifyError, Space, parse_space, probe_params
+from .targets import ANGLE_KINDS, Target, parse_targets, score
+
+
+@dataclass
+class CalibrationPlan:
+    space: Space
+    targets: list[Target]
+    sampler: str
+    trials: int
+    batch: int
+    seed: int
+
+
+def calibration_plan(study) -> CalibrationPlan:
+    t = study.data.get("calibrate")
+    if not isinstance(t, dict):
+        raise IdentifyError("[calibrate]", "a calibrate study needs a [calibrate] table")
+    sampler = t.get("sampler", "tpe")
+    if sampler not in ("tpe", "cmaes", "random"):
+        raise IdentifyError("calibrate.sampler", f"must be 'tpe', 'cmaes' or 'random', got {sampler!r}")
+    space = parse_space(t.get("parameters"), "calibrate.parameters", set(study.system.units))
+    if sampler == "cmaes" and any(c is not None for c in space.choices):
+        raise IdentifyError("calibrate.sampler", "CMA-ES needs numeric parameters; use TPE for categorical ones")
+    targets = [tg for _, tg in parse_targets(M.named_tables(t.get("targets"), targets=True), "calibrate.targets",
+                                             required=True)]
+    trials, batch, seed = int(t.get("trials", 40)), int(t.get("batch", 2)), int(t.get("seed", 1))
+    if trials < 1 or batch < 1:
+        raise IdentifyError("calibrate", "trials and batch must be >= 1")
+    return CalibrationPlan(space, targets, sampler, trials, batch, seed)
+
+
+def probe_evaluations(study) -> Evaluations:
+    """The probe parameter set's evaluation, the middle of the box: what ``cosim validate`` builds and
+    what identifies the folder (computed once per study)."""
+    def make():
+        plan = calibration_plan(study)
+        return plan_evaluations(study, [probe_params(plan.space)], [t.spec for t in plan.targets])
+    return cached(study, "evaluations", make)
+
+
+def _sampler(plan: CalibrationPlan, k: int):
+    import optuna
+    seed = plan.seed + k
+    if plan.sampler == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, max(2, plan.trials // 4)))
+    if plan.sampler == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed)
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
+def _suggest(trial, space: Space) -> dict[str, Any]:
+    out = {}
+    for n, b, c in zip(space.names, space.bounds, space.choices):
+        out[n] = trial.suggest_categorical(n, list(c)) if c is not None else trial.suggest_float(n, b[0], b[1])
+    return out
+
+
+def open_calibration(out_dir: Path, name: str, plan: CalibrationPlan):
+    import optuna
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = JournalStorage(JournalFileBackend(str(out_dir / "optuna.journal")))
+    return optuna.create_study(study_name=name, storage=storage, direction="minimize", load_if_exists=True,
+                               sampler=_sampler(plan, 0))
+
+
+def _identity(study, plan: CalibrationPlan) -> dict:
+    """What the folder's trials depend on: the calibration table and the probe evaluation's run ids
+    (those carry the units' code, FMU hashes, defaults and the orchestrator; only the trials'
+    parameters differ between trials)."""
+    return {"calibrate": study.data["calibrate"], "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
+            "study": study.name}
+
+
+def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force: bool, stream) -> None:
+    """Refuse to continue a calibration computed under another identity (its trials would be stale);
+    with ``force`` its files are moved to superseded/<time>/ and the calibration starts over."""
+    import shutil
+    import time
+    from cosim.results import ResultsError
+    f = out_dir / "calibration.json"
+    if not f.exists():
+        if (out_dir / "manifest.json").exists() or (out_dir / "optuna.journal").exists():
+            if not force:
+                raise ResultsError(f"{out_dir}: holds other results (not a calibration of '{study.name}'); use "
+                                   f"another --out, or --force to set them aside")
+        else:
+            return
+    else:
+        old = json.loads(f.read_text(encoding="utf-8"))
+        new = _identity(study, plan)
+        if old.get("identity") == json.loads(json.dumps(new, default=str)):
+            return
+        why = []
+        oi = old.get("identity", {})
+        if oi.get("study") != new["study"]:
+            why.append(f"study '{oi.get('study')}' is not '{new['study']}'")
+        if oi.get("calibrate") != json.loads(json.dumps(new["calibrate"])):
+            why.append("the [calibrate] table changed")
+        if oi.get("probe_run_ids") != new["probe_run_ids"]:
+            why.append("the model changed (units' code, FMUs, defaults or the orchestrator: the probe "
+                       "evaluation's runs have other identities)")
+        if not force:
+            raise ResultsError(f"{out_dir}: its trials were computed under another identity ({'; '.join(why)}); "
+                               f"use another --out, or --force to set them aside and start over")
+    dest = out_dir / "superseded" / time.strftime("%Y%m%dT%H%M%S")
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("calibration.json", "optuna.journal", "evaluations", "calibration.parquet", "best.toml",
+                 "manifest.json", "parts"):
+        if (out_dir / name).exists():
+            shutil.move(str(out_dir / name), str(dest / name))
+    stream.write(f"--force: set aside the old calibration of {out_dir} in {dest}\n")
+
+
+def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw) -> pd.DataFrame:
+    """Ask and tell until ``trials`` trials are complete; resumes from optuna.journal.
+
+    Each batch of ``batch`` trials is asked with the sampler seeded seed + K (K the batch number),
+    evaluated as one cosim batch in evaluations/batch-K/ (parallel, resumable), then told. A batch
+    asked before a kill is evaluated with the parameters it was asked with, so a killed and rerun
+    calibration has the same trials as an uninterrupted one."""
+    import sys
+    import optuna
+    from cosim.results import FolderLock
+    stream = stream or sys.stderr
+    out_dir = Path(out_dir)
+    plan = calibration_plan(study)
+    check_out_dir(out_dir)
+    with FolderLock(out_dir, "cosim run (calibrate)"):
+        _check_calibration_folder(out_dir, study, plan, force, stream)
+        about = {"study_file": str(study.path), "study_text": study.text, "quick": study.quick,
+                 "kind": "calibrate", "analysis": study.analysis()}
+        write_json({"study": study.name, **about, "identity": _identity(study, plan),
+                    "calibration": {"sampler": plan.sampler, "trials": plan.trials, "batch": plan.batch,
+                                    "seed": plan.seed, "parameters": plan.space.names,
+                                    "bounds": {n: list(b) if b is not None else list(c) for n, b, c in
+                                               zip(plan.space.names, plan.space.bounds, plan.space.choices)},
+                                    "angles": [t.spec.name for t in plan.targets if t.spec.kind in ANGLE_KINDS],
+                                    "targets": {t.spec.name: {"value": t.value, "tol": t.tol, "weight": t.weight}
+                                                for t in plan.targets},
+                                    "target_order": [t.spec.name for t in plan.targets],
+                                    "simulated_s_per_evaluation": evaluation_cost_s([t.spec for t in
+                                                                                     plan.targets])}},
+                   out_dir / "calibration.json")
+        ostudy = open_calibration(out_dir, study.name, plan)
+        specs = [t.spec for t in plan.targets]
+        State = optuna.trial.TrialState
+        while True:
+            trials = ostudy.get_trials(deepcopy=False)
+            done = [t for t in trials if t.state in (State.COMPLETE, State.FAIL)]
+            pending = sorted((t for t in trials if t.state == State.RUNNING), key=lambda t: t.number)
+            if not pending and len(done) >= plan.trials:
+                break
+            if pending:  # a batch asked before a kill: evaluate those same parameters now
+                k = pending[0].number // plan.batch
+                numbers, params = [t.number for t in pending], [dict(t.params) for t in pending]
+            else:
+                k = len(trials) // plan.batch
+                ostudy.sampler = _sampler(plan, k)
+                asked = [ostudy.ask() for _ in range(min(plan.batch, plan.trials - len(done)))]
+                numbers, params = [t.number for t in asked], [_suggest(t, plan.space) for t in asked]
+            ev = plan_evaluations(study, params, specs)
+            stream.write(f"calibration: batch {k}, trials {numbers[0]}-{numbers[-1]} of {plan.trials} "
+                         f"({len(ev.configs)} runs)\n")
+            bdir = out_dir / "evaluations" / f"batch-{k:03d}"
+            run_batch(evaluations_batch(study, ev, f"{study.name}-batch-{k:03d}", about), bdir, stream=stream,
+                      force=force, **kw)
+            values = metric_values(ev, ResultStore(bdir), specs)
+            for num, (_, row) in zip(numbers, values.iterrows()):
+                measured = {t.spec.name: float(row[t.spec.name]) for t in plan.targets}
+                _record(ostudy, num, {**{f"metric.{n}": v for n, v in measured.items()}, "batch": k})
+                ostudy.tell(num, score(plan.targets, measured))
+        table = calibration_table(ostudy, plan)
+        write_parquet(table, out_dir / "calibration.parquet")
+        write_best(table, plan, out_dir / "best.toml")
+    return table
+
+
+def _record(ostudy, number: int, attrs: dict) -> None:
+    """User attributes on a trial known by its number (it may have been asked by an earlier process).
+    optuna's public Trial needs the trial id, which only its storage maps from the number."""
+    storage = ostudy._storage
+    tid = storage.get_trial_id_from_study_id_trial_number(ostudy._study_id, number)
+    for key, v in attrs.items():
+        storage.set_trial_user_attr(tid, key, v)
+
+
+def calibration_status(out_dir: Path) -> dict:
+    """Trials complete and pending, the best so far, and each evaluation batch's runs (cosim status)."""
+    import optuna
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+    from cosim.batch import folder_status
+    from cosim.results import FolderLock
+    info = json.loads((out_dir / "calibration.json").read_text(encoding="utf-8"))
+    out = {"study": info["study"], "trials": info["calibration"]["trials"], "complete": 0, "pending": 0,
+           "best_trial": None, "best_score": math.nan, "holder": FolderLock.holder(out_dir), "batches": []}
+    if (out_dir / "optuna.journal").is_file():
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        st = optuna.load_study(study_name=info["study"],
+                               storage=JournalStorage(JournalFileBackend(str(out_dir / "optuna.journal"))))
+        trials = st.get_trials(deepcopy=False)
+        done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+        out["complete"] = len(done)
+        out["pending"] = sum(t.state == optuna.trial.TrialState.RUNNING for t in trials)
+        if done:
+            b = min(done, key=lambda t: t.value)
+            out["best_trial"], out["best_score"] = b.number, float(b.value)
+    for bdir in sorted((out_dir / "evaluations").glob("batch-*")):
+        if not (bdir / "manifest.json").is_file():
+            continue
+        s = folder_status(bdir)["status"]
+        out["batches"].append({"name": bdir.name, "runs": len(s), "ok": sum(v[0] == "ok" for v in s.values()),
+                               "failed": sum(v[0] == "failed" for v in s.values())})
+    return out
+
+
+def calibration_table(ostudy, plan: CalibrationPlan) -> pd.DataFrame:
+    rows = []
+    for t in ostudy.get_trials(deepcopy=False):
+        rec = {"trial": t.number, "state": t.state.name, "score": t.value if t.value is not None else math.nan,
+               "batch": t.user_attrs.get("batch")}
+        rec.update({f"param.{k}": v for k, v in t.params.items()})
+        rec.update({k: v for k, v in t.user_attrs.items() if k.startswith("metric.")})
+        rows.append(rec)
+    df = pd.DataFrame(rows).sort_values("trial").reset_index(drop=True)
+    df["best_so_far"] = df["score"].cummin()
+    return df
+
+
+def best_trial(table: pd.DataFrame) -> pd.Series:
+    ok = table[table["state"] == "COMPLETE"]
+    return ok.loc[ok["score"].idxmin()]
+
+
+def best_parameters(table: pd.DataFrame, plan: CalibrationPlan) -> dict[str, Any]:
+    best = best_trial(table)
+    return {n: best[f"param.{n}"] for n in plan.space.names}
+
+
+def parameter_snippet(params: dict[str, Any]) -> dict[str, dict]:
+    """The best parameters as study tables: composites expanded into their unit parameters."""
+    out: dict[str, dict] = {}
+    for name, v in params.items():
+        units = P.expand(name, v) if P.is_composite(name) else {name.split(".")[0]: {name.split(".")[1]: v}}
+        for unit, vals in units.items():
+            out.setdefault(unit, {}).update({k: (float(x) if isinstance(x, (float, np.floating)) else
+                                                 int(x) if isinstance(x, (int, np.integer)) else x)
+                                             for k, x in vals.items()})
+    return out
+
+
+def write_best(table: pd.DataFrame, plan: CalibrationPlan, path: Path) -> Path:
+    import tomli_w
+    best = best_trial(table)
+    snippet = {u: {"parameters": v} for u, v in parameter_snippet(best_parameters(table, plan)).items()}
+    head = (f"# The best trial ({int(best['trial'])}) of the calibration: score D = {best['score']:.3f} "
+            f"(D <= 1: the targets are met on average). Paste into a study file.\n")
+    path.write_text(head + tomli_w.dumps(snippet))
+    return path
