@@ -45,7 +45,8 @@ class Figure:
     paper: str = ""  # the paper's figure it corresponds to
 
 
-def _new(*args, **kw):
+def new_figure(*args, **kw):
+    """``plt.subplots(*args, **kw)`` in the reports' style (STYLE): (figure, axes)."""
     with plt.rc_context(STYLE):
         return plt.subplots(*args, **kw)
 
@@ -90,7 +91,7 @@ def hysteresis_diagram(events: pd.DataFrame, runs: pd.DataFrame, param: str, lev
                        transitions: pd.DataFrame | None = None, title: str = ""):
     """Δ13 at RH touchdowns against the swept parameter, by direction, with arrows: the full circle
     on the left, the walk/trot band enlarged on the right (Figs. 5a, 6)."""
-    fig, axes = _new(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.35]})
+    fig, axes = new_figure(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1, 1.35]})
     ev = events[events["limb"] == 3]
     direction = runs.set_index("run_id")["direction"].to_dict() if "direction" in runs else {}
     for ax, (lo, hi) in zip(axes, ((0, TWO_PI), WALK_TROT_BAND)):
@@ -153,7 +154,7 @@ def footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float 
     iv = analysis.footprint_intervals(events)
     if t_end is None:
         t_end = float(iv["end"].max()) if len(iv) else window_s
-    fig, ax = _new(figsize=(10, 2.1))
+    fig, ax = new_figure(figsize=(10, 2.1))
     _footprint_ax(ax, events, t_end - window_s, t_end, title)
     if mark is not None:
         ax.axvline(mark, color="k", lw=1, ls="--")
@@ -165,7 +166,7 @@ def footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float 
 
 def footprints(panels: list[tuple[pd.DataFrame, float, float, str]]):
     """Several footprint diagrams stacked (Fig. 4): (events, t0, t1, title) each."""
-    fig, axes = _new(len(panels), 1, figsize=(10, 1.75 * len(panels) + 0.3), squeeze=False)
+    fig, axes = new_figure(len(panels), 1, figsize=(10, 1.75 * len(panels) + 0.3), squeeze=False)
     for ax, (ev, t0, t1, title) in zip(axes[:, 0], panels):
         _footprint_ax(ax, ev, t0, t1, title)
     axes[0, 0].legend(handles=[Patch(color=FORE, label="forelimb stance"), Patch(color=HIND,
@@ -179,7 +180,7 @@ def footprints(panels: list[tuple[pd.DataFrame, float, float, str]]):
 
 def delta13_time(events: pd.DataFrame, runs: pd.DataFrame, skip_s: float = 0.0, n_strides: int = 10):
     """Δ13 at each RH touchdown against time for every run; the settling window shaded."""
-    fig, ax = _new(figsize=(10, 3.8))
+    fig, ax = new_figure(figsize=(10, 3.8))
     init = runs.set_index("run_id")["initial_delta_13"].to_dict() if "initial_delta_13" in runs else {}
     for k, (rid, ev) in enumerate(events.groupby("run_id", sort=False)):
         d = analysis.delta13_series(ev)
@@ -212,7 +213,7 @@ def return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
     cols = min(len(values), 3)
     rows = math.ceil(len(values) / cols)
     w = max(3.4 * cols + 0.4, 6.0)
-    fig, axes = _new(rows, cols, figsize=(w, max(3.3 * rows + 0.3, w / cols * 0.95 if cols == 1 else 0)),
+    fig, axes = new_figure(rows, cols, figsize=(w, max(3.3 * rows + 0.3, w / cols * 0.95 if cols == 1 else 0)),
                      squeeze=False)
     lo, hi = WALK_TROT_BAND     # where the walk and trot fixed points are (Fig. 7a); others widen it
     if len(fps):
@@ -244,7 +245,7 @@ def clamp_and_release(events: pd.DataFrame, runs: pd.DataFrame, param: str):
     values = sorted(runs[f"sweep.{param}"].dropna().unique()) if f"sweep.{param}" in runs else [None]
     cols = min(len(values), 3)
     rows = math.ceil(len(values) / cols)
-    fig, axes = _new(rows, cols, figsize=(max(3.4 * cols + 0.4, 8.0), 3.2 * rows + 0.4), squeeze=False)
+    fig, axes = new_figure(rows, cols, figsize=(max(3.4 * cols + 0.4, 8.0), 3.2 * rows + 0.4), squeeze=False)
     ev = events[events["limb"] == 3]
     cmap = plt.get_cmap("viridis")
     for k, v in enumerate(values):
@@ -274,7 +275,7 @@ def clamp_and_release(events: pd.DataFrame, runs: pd.DataFrame, param: str):
 
 def bifurcation(fps: pd.DataFrame, param: str):
     """Stable (filled) and unstable (open) fixed points against the swept parameter (Fig. 7b)."""
-    fig, ax = _new(figsize=(7, 3.8))
+    fig, ax = new_figure(figsize=(7, 3.8))
     for stable, m in ((True, "k"), (False, "w")):
         f = fps[fps["stable"] == stable]
         ax.plot(f["value"], f["delta_13"], "o", ms=7, mfc=m, mec="k", ls="", label="stable" if stable else
@@ -296,7 +297,7 @@ def transitions_vs_body(runs: pd.DataFrame, transitions: pd.DataFrame, levels: p
     down (▼); a ramp without a jump is an open marker at its end, a ramp that fell a cross (Fig. 8)."""
     from .scorecard import band_transitions
     params = [p for p in runs["nested_parameter"].dropna().unique() if p]
-    fig, axes = _new(1, len(params), figsize=(max(4.2 * len(params), 6), 3.8), squeeze=False)
+    fig, axes = new_figure(1, len(params), figsize=(max(4.2 * len(params), 6), 3.8), squeeze=False)
     up_all, dn_all = band_transitions(transitions)
     for ax, p in zip(axes[0], params):
         rp = runs[runs["nested_parameter"] == p]
@@ -337,7 +338,7 @@ def nested_diagrams(events: pd.DataFrame, runs: pd.DataFrame, levels: pd.DataFra
     keys = [(p, v) for (p, v), _ in runs.groupby(["nested_parameter", "nested_value"], sort=True)]
     cols = min(len(keys), 3)
     rows = math.ceil(len(keys) / cols)
-    fig, axes = _new(rows, cols, figsize=(max(3.5 * cols + 0.6, 6.0), 3.1 * rows + 0.6), squeeze=False)
+    fig, axes = new_figure(rows, cols, figsize=(max(3.5 * cols + 0.6, 6.0), 3.1 * rows + 0.6), squeeze=False)
     for k, (p, v) in enumerate(keys):
         ax = axes[k // cols][k % cols]
         ids = set(runs[(runs["nested_parameter"] == p) & (runs["nested_value"] == v)]["run_id"])

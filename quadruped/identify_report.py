@@ -1,9 +1,10 @@
 """Reports of the identify kinds: a sensitivity folder's μ*/σ ranking (table and figures), a
 calibration folder's card (best parameters, targets wanted against measured, score history,
-optuna's parameter importances, the best.toml snippet). Written by quadruped.report.write_report."""
+optuna's parameter importances, the best.toml snippet), as HTML and as Markdown. Written by
+quadruped.report.write_report, which picks the writer by the folder's kind; the page's pieces are
+quadruped.html's, the verdicts quadruped.paper's."""
 from __future__ import annotations
 
-import base64
 import html
 import json
 import math
@@ -15,25 +16,13 @@ import pandas as pd
 from cosim.errors import ResultsError
 
 from . import figures
-from .report import _html_table, _page
-
-WITHIN, OUTSIDE, FAILED = "within tolerance", "outside", "not measured"
-
-
-def kind_of(out_dir: Path) -> str:
-    """'calibrate', 'sensitivity' or '' (another study's folder)."""
-    if (out_dir / "calibration.json").is_file():
-        return "calibrate"
-    if (out_dir / "sensitivity.parquet").is_file():
-        return "sensitivity"
-    return ""
+from . import html as H
+from .paper import NOT_MEASURED, OUTSIDE, WITHIN
 
 
-def _fig_html(f: figures.Figure, data: dict[str, bytes], k: int) -> str:
-    b64 = base64.b64encode(data["png"]).decode()
-    return (f"<figure id='fig-{html.escape(f.name)}'><img alt='{html.escape(f.title)}' "
-            f"src='data:image/png;base64,{b64}'><figcaption><b>Figure {k}</b>. {html.escape(f.title)}. Files: "
-            f"<a href='figures/{f.name}.svg'>SVG</a>, <a href='figures/{f.name}.png'>PNG</a></figcaption></figure>")
+def _figures_html(figs: list[figures.Figure], folder: Path) -> list[str]:
+    """Each figure saved under folder/figures/ and shown with its caption."""
+    return [H.figure(f.name, f.title, figures.save(f, folder / "figures")["png"], k) for k, f in enumerate(figs, 1)]
 
 
 # ---------------------------------------------------------------- sensitivity
@@ -53,7 +42,7 @@ def _morris_figures(table: pd.DataFrame) -> list[figures.Figure]:
         order = (piv / piv.max()).fillna(0).max(axis=1).sort_values(ascending=True).index
         piv = piv.loc[order]
         norm = piv / piv.max()
-        fig, ax = figures._new(figsize=(1.6 + 1.1 * len(metrics), 0.8 + 0.32 * len(piv)))
+        fig, ax = figures.new_figure(figsize=(1.6 + 1.1 * len(metrics), 0.8 + 0.32 * len(piv)))
         im = ax.imshow(norm.to_numpy(dtype=float), aspect="auto", cmap="viridis", vmin=0, vmax=1)
         ax.set_yticks(range(len(piv)), list(piv.index))
         ax.set_xticks(range(len(metrics)), metrics, rotation=30, ha="right")
@@ -70,7 +59,7 @@ def _morris_figures(table: pd.DataFrame) -> list[figures.Figure]:
                                   fig))
         for m in metrics:
             t = table[table["metric"] == m]
-            fig, ax = figures._new(figsize=(5.6, 4.2))
+            fig, ax = figures.new_figure(figsize=(5.6, 4.2))
             ax.plot(t["mu_star"], t["sigma"], "o", color="#0969da")
             for _, r in t.iterrows():
                 ax.annotate(r["parameter"], (r["mu_star"], r["sigma"]), fontsize=7, xytext=(3, 2),
@@ -84,7 +73,7 @@ def _morris_figures(table: pd.DataFrame) -> list[figures.Figure]:
     else:  # Sobol
         for m in metrics:
             t = table[table["metric"] == m].sort_values("ST")
-            fig, ax = figures._new(figsize=(5.6, 0.8 + 0.3 * len(t)))
+            fig, ax = figures.new_figure(figsize=(5.6, 0.8 + 0.3 * len(t)))
             y = np.arange(len(t))
             ax.barh(y - 0.2, t["S1"], 0.4, label="S1 (first order)")
             ax.barh(y + 0.2, t["ST"], 0.4, label="ST (total)")
@@ -123,7 +112,7 @@ def sensitivity_html(out_dir: Path, folder: Path) -> str:
             ("evaluations", f"{len(samples)} parameter sets, {info.get('runs', '?')} distinct runs"),
             ("cost", f"{info.get('simulated_s_per_evaluation', float('nan')):.0f} s simulated per evaluation"),
             ("not measurable", ", ".join(f"{m}: {n}" for m, n in failed.items()) or "none")]
-    dl = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in meta)
+    dl = H.definition_list(meta)
     key = "mu_star" if "mu_star" in table else "ST"
     find = []
     for m in metrics:
@@ -142,23 +131,22 @@ def sensitivity_html(out_dir: Path, folder: Path) -> str:
     if overall is not None:
         overall.to_csv(tdir / "overall.csv", index=False)
         head = ("<h2>Overall ranking: the sum of " + key + " over the targets' distances |e|</h2>"
-                + _html_table(overall.head(10)))
+                + H.table(overall.head(10)))
     parts = [f"<section class='card' id='headline'><h1>{html.escape(man.get('study', ''))}: sensitivity</h1>"
-             f"<dl class='meta'>{dl}</dl>{head}<h2>The strongest parameters per metric ({key})</h2>"
+             f"{dl}{head}<h2>The strongest parameters per metric ({key})</h2>"
              "<ul class='findings'>" + "".join(f"<li>{html.escape(s)}</li>" for s in find) + "</ul></section>"]
     figs = _morris_figures(table)
     parts.append("<section id='figures'><h2>Figures</h2>")
-    for k, f in enumerate(figs, 1):
-        parts.append(_fig_html(f, figures.save(f, folder / "figures"), k))
+    parts += _figures_html(figs, folder)
     parts.append("</section><section id='tables'><h2>Ranking per metric</h2>")
     for m in metrics:
         tm = table[table["metric"] == m].sort_values("rank").drop(columns=["metric"])
-        parts.append(f"<h3>{html.escape(m)}</h3>{_html_table(tm)}")
+        parts.append(f"<h3>{html.escape(m)}</h3>{H.table(tm)}")
     parts.append("<p class='small'>CSV: <a href='tables/sensitivity.csv'>tables/sensitivity.csv</a>, "
                  "<a href='tables/samples.csv'>tables/samples.csv</a> (every sample's parameters and metrics). "
                  "Morris trajectories with an unmeasurable evaluation (a fall, no transition) are left out of "
                  "that metric's μ* and σ; 'trajectories' says how many remained.</p></section>")
-    return _page(f"{man.get('study', '')}: sensitivity", "".join(parts))
+    return H.page(f"{man.get('study', '')}: sensitivity", "".join(parts))
 
 
 # ---------------------------------------------------------------- calibration
@@ -175,7 +163,7 @@ def target_rows(info: dict, best: pd.Series) -> pd.DataFrame:
         m = best.get(f"metric.{name}", math.nan)
         m = float(m) if m is not None else math.nan
         if not math.isfinite(m):
-            e, verdict = math.nan, FAILED
+            e, verdict = math.nan, NOT_MEASURED
         else:
             d = m - t["value"]
             if name in info.get("angles", []):
@@ -188,7 +176,7 @@ def target_rows(info: dict, best: pd.Series) -> pd.DataFrame:
 
 
 def _score_history(table: pd.DataFrame) -> figures.Figure:
-    fig, ax = figures._new(figsize=(6.4, 3.4))
+    fig, ax = figures.new_figure(figsize=(6.4, 3.4))
     ok = table[table["state"] == "COMPLETE"]
     ax.plot(ok["trial"], ok["score"], ".", color="0.45", label="trial")
     ax.step(ok["trial"], ok["score"].cummin(), where="post", color="#b42318", label="best so far")
@@ -201,7 +189,7 @@ def _score_history(table: pd.DataFrame) -> figures.Figure:
 
 def _importance_figure(imp: dict[str, float]) -> figures.Figure:
     names = sorted(imp, key=imp.get)
-    fig, ax = figures._new(figsize=(5.6, 0.8 + 0.3 * len(names)))
+    fig, ax = figures.new_figure(figsize=(5.6, 0.8 + 0.3 * len(names)))
     ax.barh(range(len(names)), [imp[n] for n in names], color="#0969da")
     ax.set_yticks(range(len(names)), names)
     ax.set(xlabel="importance (optuna PED-ANOVA)", title="Parameter importances for the score")
@@ -248,46 +236,47 @@ def calibration_html(out_dir: Path, folder: Path) -> str:
             ("cost", f"{c.get('simulated_s_per_evaluation', float('nan')):.0f} s simulated per evaluation"),
             ("score", "D = sqrt(Σ w_i e_i² / Σ w_i), e_i = (measured − wanted)/tol (circular for Δ13); "
                       "e_i = 10 when a target cannot be measured, |e_i| capped at 10")]
-    dl = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in meta)
+    dl = H.definition_list(meta)
     snippet = (out_dir / "best.toml").read_text() if (out_dir / "best.toml").is_file() else ""
     parts = [f"<section class='card' id='calibration-card'><h1>{html.escape(info['study'])}: calibration</h1>"
-             f"<dl class='meta'>{dl}</dl><h2>Targets: wanted against measured (best trial)</h2>"
-             f"{_html_table(targets)}<h2>Best parameters</h2>{_html_table(params)}"
+             f"{dl}<h2>Targets: wanted against measured (best trial)</h2>"
+             f"{H.table(targets)}<h2>Best parameters</h2>{H.table(params)}"
              f"<h2>Ready to run</h2><pre>{html.escape(snippet)}</pre></section>"]
     figs = [_score_history(table)] + ([_importance_figure(imp)] if imp else [])
     parts.append("<section id='figures'><h2>Figures</h2>")
-    for k, f in enumerate(figs, 1):
-        parts.append(_fig_html(f, figures.save(f, folder / "figures"), k))
+    parts += _figures_html(figs, folder)
     if not imp:
         parts.append("<p>No importances: fewer than 4 complete trials, or too little variation.</p>")
     parts.append("</section><section id='tables'><h2>Trials</h2><details><summary>"
-                 f"{len(table)} trials</summary>{_html_table(table)}</details><p class='small'>CSV: "
+                 f"{len(table)} trials</summary>{H.table(table)}</details><p class='small'>CSV: "
                  "<a href='tables/calibration.csv'>tables/calibration.csv</a>, "
                  "<a href='tables/targets.csv'>tables/targets.csv</a>. The optimisation itself: "
                  "optuna.journal (optuna.storages.journal).</p></section>")
-    return _page(f"{info['study']}: calibration", "".join(parts))
+    return H.page(f"{info['study']}: calibration", "".join(parts))
 
 
-def html_report(out_dir: Path, folder: Path) -> str:
-    return calibration_html(out_dir, folder) if kind_of(out_dir) == "calibrate" else sensitivity_html(out_dir, folder)
+def calibration_markdown(out_dir: Path, folder: Path) -> str:
+    """A short Markdown summary: the calibration's targets and best parameters (the HTML report's
+    figures and CSV tables are written beside it)."""
+    calibration_html(out_dir, folder)
+    info = json.loads((out_dir / "calibration.json").read_text())
+    table = calibration_tables(out_dir)["calibration"]
+    ok = table[table["state"] == "COMPLETE"]
+    best = ok.loc[ok["score"].idxmin()]
+    lines = [f"# {info['study']}: calibration", "", f"Best trial {int(best['trial'])}: score D = "
+             f"{best['score']:.3f} ({len(ok)} trials).", "", "| target | wanted | tol | measured | verdict |",
+             "|---|---|---|---|---|"]
+    for _, r in target_rows(info, best).iterrows():
+        lines.append(f"| {r['target']} | {r['wanted']:g} | {r['tolerance']:g} | {r['measured']:.4g} | "
+                     f"{r['verdict']} |")
+    lines += ["", "```toml", (out_dir / "best.toml").read_text().strip(), "```", ""]
+    return "\n".join(lines)
 
 
-def markdown_report(out_dir: Path, folder: Path) -> str:
-    """A short Markdown summary: the ranking, or the calibration's targets and best parameters."""
-    html_report(out_dir, folder)  # figures and CSV tables beside it
-    if kind_of(out_dir) == "calibrate":
-        info = json.loads((out_dir / "calibration.json").read_text())
-        table = calibration_tables(out_dir)["calibration"]
-        ok = table[table["state"] == "COMPLETE"]
-        best = ok.loc[ok["score"].idxmin()]
-        lines = [f"# {info['study']}: calibration", "", f"Best trial {int(best['trial'])}: score D = "
-                 f"{best['score']:.3f} ({len(ok)} trials).", "", "| target | wanted | tol | measured | verdict |",
-                 "|---|---|---|---|---|"]
-        for _, r in target_rows(info, best).iterrows():
-            lines.append(f"| {r['target']} | {r['wanted']:g} | {r['tolerance']:g} | {r['measured']:.4g} | "
-                         f"{r['verdict']} |")
-        lines += ["", "```toml", (out_dir / "best.toml").read_text().strip(), "```", ""]
-        return "\n".join(lines)
+def sensitivity_markdown(out_dir: Path, folder: Path) -> str:
+    """A short Markdown summary: the overall ranking and each metric's (the HTML report's figures and
+    CSV tables are written beside it)."""
+    sensitivity_html(out_dir, folder)
     table = pd.read_parquet(out_dir / "sensitivity.parquet")
     key = "mu_star" if "mu_star" in table else "ST"
     lines = [f"# Sensitivity ({key})", ""]

@@ -7,82 +7,20 @@ scorecard (quadruped.scorecard).
 """
 from __future__ import annotations
 
-import base64
 import html
-import math
 from pathlib import Path
 
-import matplotlib
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+from cosim.results import ResultsError, ResultStore
 
-from cosim.results import ResultsError, ResultStore  # noqa: E402
-
-from . import analysis, figures, hysteresis  # noqa: E402
-from . import scorecard as sc  # noqa: E402
-from .paper import (GAIT_DELTA_13, NOT_MEASURED, OUTSIDE, QUANTITIES, REFERENCE as PAPER,  # noqa: E402,F401
-                    UNSETTLED, VERDICTS, WITHIN, parameter_label)
+from . import figures
+from . import html as H
+from . import identify_report as ir
+from . import scorecard as sc
+from .paper import NOT_MEASURED, QUANTITIES, VERDICTS, parameter_label
 
 scorecard = sc.scorecard
-
-LIMB_NAMES = {1: "RF (1)", 2: "LF (2)", 3: "RH (3)", 4: "LH (4)"}
-LIMB_COLORS = figures.LIMB_COLORS  # fore red, hind blue (Fig. 4)
-
-
-# ---- the figures of earlier versions (kept for callers) --------------------------------------
-
-def _png(fig) -> str:
-    data = figures.render(fig, "png")
-    plt.close(fig)
-    return base64.b64encode(data).decode()
-
-
-def fig_delta13(events: pd.DataFrame, runs: pd.DataFrame):
-    return figures.delta13_time(events, runs)
-
-
-def fig_footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float = 2.0, title: str = ""):
-    return figures.footprint(events, t_end, window_s, title)
-
-
-def fig_hysteresis(events: pd.DataFrame, runs: pd.DataFrame, param: str, levels: pd.DataFrame):
-    return figures.hysteresis_diagram(events, runs, param, levels)
-
-
-def fig_return_maps(pairs: pd.DataFrame, fps: pd.DataFrame, param: str):
-    return figures.return_maps(pairs, fps, param)
-
-
-def fig_bifurcation(fps: pd.DataFrame, param: str):
-    return figures.bifurcation(fps, param)
-
-
-def fig_landing_bias(events: pd.DataFrame):
-    """Diagnostics: the landing-phase error φ_land − φ_AEP of every landing over time."""
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for limb in (1, 2, 3, 4):
-        ev = events[events["limb"] == limb]
-        ax.plot(ev["t"], ev["landing_phase_error"], ".", ms=2, color=LIMB_COLORS[limb],
-                alpha=0.6 if limb in (1, 3) else 0.3, label=LIMB_NAMES[limb])
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set(xlabel="time (s)", ylabel="φ_land − φ_AEP (rad)")
-    ax.legend(fontsize=7, ncol=4)
-    return fig
-
-
-def fig_bias_vs_delta(events: pd.DataFrame):
-    """Diagnostics: landing-phase error per limb against Δ13 (what pulls the gait, fore vs hind)."""
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    for limb in (1, 2, 3, 4):
-        e = events[events["limb"] == limb]
-        ax.plot(e["delta_13"], e["landing_phase_error"], ".", ms=2, alpha=0.4, color=LIMB_COLORS[limb],
-                label=LIMB_NAMES[limb])
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set(xlabel="Δ13 at the landing (rad)", ylabel="φ_land − φ_AEP (rad)", xlim=(0, 2 * math.pi))
-    ax.legend(fontsize=7, ncol=4)
-    return fig
 
 
 # ---- tables ------------------------------------------------------------------------------------
@@ -213,97 +151,7 @@ def human_table(name: str, df: pd.DataFrame, sweep: str = "") -> pd.DataFrame:
     return out.rename(columns=ren)
 
 
-def _cell(v, col: str) -> tuple[str, bool]:
-    """(html text, numeric?) of one value."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "", False
-    if isinstance(v, bool) or (hasattr(v, "dtype") and str(getattr(v, "dtype", "")) == "bool"):
-        return ("yes" if v else "no"), False
-    if isinstance(v, (int,)) and not isinstance(v, bool):
-        return str(v), True
-    if isinstance(v, float):
-        return (f"{v:.3f}" if "(rad)" in col else f"{v:.4g}"), True
-    try:
-        import numpy as np
-        if isinstance(v, np.integer):
-            return str(int(v)), True
-        if isinstance(v, np.floating):
-            return _cell(float(v), col)
-        if isinstance(v, np.bool_):
-            return ("yes" if v else "no"), False
-    except ImportError:  # pragma: no cover
-        pass
-    return html.escape(str(v)), False
-
-
-def _html_table(df: pd.DataFrame, cls: str = "t", row_class=None) -> str:
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
-    body = []
-    for k, (_, r) in enumerate(df.iterrows()):
-        cells = []
-        for c in df.columns:
-            v = r[c]
-            if c == "run" and isinstance(v, str) and len(v) > 8:
-                cells.append(f"<td><code title='{html.escape(v)}'>{html.escape(v[:8])}</code></td>")
-                continue
-            if c == "verdict":
-                cells.append(f"<td>{_verdict_badge(str(v))}</td>")
-                continue
-            t, num = _cell(v, str(c))
-            cls = " class='num'" if num else (" class='txt'" if len(t) > 24 else "")
-            cells.append(f"<td{cls}>{t}</td>")
-        rc = row_class(r) if row_class else ""
-        body.append(f"<tr{f' class={chr(39)}{rc}{chr(39)}' if rc else ''}>" + "".join(cells) + "</tr>")
-    return (f"<div class='wrap'><table class='{cls}'><thead><tr>{head}</tr></thead><tbody>" + "".join(body)
-            + "</tbody></table></div>")
-
-
-def _vclass(v: str) -> str:
-    return {WITHIN: "within", OUTSIDE: "outside", UNSETTLED: "unsettled", NOT_MEASURED: "na"}.get(v, "na")
-
-
-def _verdict_badge(v: str) -> str:
-    return f"<span class='verdict v-{_vclass(v)}'>{html.escape(v)}</span>"
-
-
 # ---- building a report -------------------------------------------------------------------------
-
-CSS = """
-:root{--ok:#1a7f37;--bad:#b42318;--warn:#9a6700;--na:#6e7781;--line:#d8dee4}
-*{box-sizing:border-box}
-body{font-family:"DejaVu Sans",system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;max-width:1180px;
-margin:0 auto;padding:16px 20px 40px;color:#1f2328;line-height:1.45;font-size:15px}
-h1{font-size:1.6em;margin:.2em 0 .1em}h2{font-size:1.25em;margin:1.6em 0 .5em;border-bottom:1px solid var(--line)}
-h3{font-size:1.05em;margin:1.2em 0 .4em}
-.card{border:1px solid #d0d7de;border-radius:8px;padding:12px 18px;margin:12px 0;background:#f6f8fa}
-.card h2{margin-top:.3em;border:0}
-dl.meta{display:grid;grid-template-columns:max-content minmax(0,1fr);gap:2px 14px;margin:.4em 0;font-size:92%}
-dl.meta dt{color:#57606a}dl.meta dd{margin:0;overflow-wrap:anywhere}
-ul.findings li{margin:.15em 0}ul.health li.warn{color:var(--bad)}
-.wrap{max-width:100%;overflow-x:auto}
-table{border-collapse:collapse;width:100%;font-size:88%}
-th,td{padding:3px 7px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top;overflow-wrap:break-word}
-td.txt{overflow-wrap:anywhere;min-width:8em}
-th{background:#f6f8fa;font-weight:600}
-td.num{text-align:right;font-variant-numeric:tabular-nums}
-table.score td:nth-child(1){width:17%}table.score td:nth-child(2){width:15%}table.score td:nth-child(4){width:11%}
-tr.na td{color:var(--na)}
-.verdict{font-weight:600;white-space:nowrap;padding:1px 7px;border-radius:10px;font-size:92%;display:inline-block}
-.v-within{color:#fff;background:var(--ok)}.v-outside{color:#fff;background:var(--bad)}
-.v-unsettled{color:#fff;background:var(--warn)}.v-na{color:var(--na);border:1px solid var(--na)}
-figure{margin:18px 0}img{max-width:100%;height:auto;display:block}
-figcaption{font-size:92%;color:#424a53;margin-top:4px}
-details{margin:.4em 0}details summary{cursor:pointer;color:#0969da}
-a{color:#0969da}code{font-size:92%}td code{white-space:nowrap}.small{font-size:88%;color:#57606a}
-"""
-
-
-def _page(title: str, body: str) -> str:
-    return ("<!doctype html><html lang='en'><head><meta charset='utf-8'>"
-            "<meta name='viewport' content='width=device-width, initial-scale=1'>"
-            "<link rel='icon' href='data:,'>"
-            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>{body}</body></html>")
-
 
 class Report:
     """A study folder's report, built once, written as HTML and/or Markdown."""
@@ -342,14 +190,14 @@ class Report:
                 ("settling rule", st["analysis"])]
         if st["description"]:
             meta.insert(0, ("question", st["description"]))
-        dl = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in meta)
+        dl = H.definition_list(meta)
         find = "".join(f"<li>{html.escape(s)}</li>" for s in h.findings)
         first_warns = bool(h.failed or self.d.incomplete)
         health = "".join(f"<li{' class=warn' if (k > 0 or first_warns) else ''}>{html.escape(s)}</li>"
                          for k, s in enumerate(h.health))
-        counts = " ".join(f"{_verdict_badge(v)}&nbsp;{h.status[v]}" for v in VERDICTS if h.status.get(v))
+        counts = H.verdict_counts(h.status, VERDICTS)
         return (f"<section class='card' id='headline'><h1>{html.escape(st['name'])}</h1>"
-                f"<dl class='meta'>{dl}</dl><h2>What it found</h2><ul class='findings'>{find}</ul>"
+                f"{dl}<h2>What it found</h2><ul class='findings'>{find}</ul>"
                 f"<h2>Run health</h2><ul class='health'>{health}</ul>"
                 f"<p class='small'>Scorecard: {counts}</p></section>")
 
@@ -361,7 +209,7 @@ class Report:
         show = pd.concat([measured.iloc[measured["verdict"].map(order).argsort(kind="stable")], nm])
         show = show[["quantity", "paper", "ours", "verdict"]].rename(columns=str.capitalize)
         show = show.rename(columns={"Verdict": "verdict"})
-        t = _html_table(show, "t score", lambda r: "na" if r["verdict"] == NOT_MEASURED else "")
+        t = H.table(show, "t score", lambda r: "na" if r["verdict"] == NOT_MEASURED else "")
         tol = "; ".join(f"{q.label}: ± {q.target[1]:g}{(' ' + q.unit) if q.unit else ''}" for q in QUANTITIES
                         if q.target[1])
         return (f"<section id='scorecard'><h2>Scorecard: the paper against ours</h2>{t}"
@@ -373,12 +221,7 @@ class Report:
     def _figures_html(self, figs) -> str:
         parts = ["<section id='figures'><h2>Figures</h2>"]
         for k, (f, data) in enumerate(figs, 1):
-            b64 = base64.b64encode(data["png"]).decode()
-            ref = f" ({html.escape(f.paper)} of the paper)" if f.paper else ""
-            parts.append(f"<figure id='fig-{html.escape(f.name)}'><img alt='{html.escape(f.title)}' "
-                         f"src='data:image/png;base64,{b64}'><figcaption><b>Figure {k}</b>{ref}. "
-                         f"{html.escape(f.title)}. Files: <a href='figures/{f.name}.svg'>SVG</a>, "
-                         f"<a href='figures/{f.name}.png'>PNG</a></figcaption></figure>")
+            parts.append(H.figure(f.name, f.title, data["png"], k, f.paper))
         if not figs:
             parts.append("<p>No figure: the runs recorded no landing.</p>")
         parts.append("</section>")
@@ -402,7 +245,7 @@ class Report:
             if not len(h):
                 parts.append(f"<h3 id='table-{name}'>{title}</h3><p>None detected.{csv}</p>")
                 continue
-            t = _html_table(h)
+            t = H.table(h)
             if len(h) > COLLAPSE_ROWS:
                 parts.append(f"<h3 id='table-{name}'>{title}</h3><details><summary>{len(h)} row{'s' if len(h) != 1 else ''}</summary>{t}"
                              f"</details><p>{csv}</p>")
@@ -420,7 +263,7 @@ class Report:
                    if isinstance(versions, dict) else "") + ".</p>")
         body = (self._headline_html() + self._scorecard_html() + self._figures_html(figs) + self._tables_html()
                 + foot)
-        return _page(f"{self.d.name}: cosim report", body)
+        return H.page(f"{self.d.name}: cosim report", body)
 
     # -- Markdown --------------------------------------------------------------------------------
     def markdown(self, folder: Path) -> str:
@@ -447,20 +290,35 @@ class Report:
         return "\n".join(lines)
 
 
+def folder_kind(out_dir: str | Path) -> str:
+    """What a results folder holds: 'calibrate' (calibration.json), 'sensitivity' (sensitivity.parquet)
+    or 'study' (any other study's runs)."""
+    out_dir = Path(out_dir)
+    if (out_dir / "calibration.json").is_file():
+        return "calibrate"
+    if (out_dir / "sensitivity.parquet").is_file():
+        return "sensitivity"
+    return "study"
+
+
+#: the report's writer of each folder kind and format: writer(out_dir, folder) -> text, with the figures
+#: and tables written under ``folder``
+WRITERS = {
+    "study": {"html": lambda d, f: Report(d).html(f), "md": lambda d, f: Report(d).markdown(f)},
+    "sensitivity": {"html": ir.sensitivity_html, "md": ir.sensitivity_markdown},
+    "calibrate": {"html": ir.calibration_html, "md": ir.calibration_markdown},
+}
+
+
 def write_report(out_dir: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
-    """Write DIR/report.html (or report.md with ``format="md"``), with figures/ and tables/ beside it."""
+    """Write DIR/report.html (or report.md with ``format="md"``), with figures/ and tables/ beside it,
+    by the writer of the folder's kind (WRITERS)."""
     out_dir = Path(out_dir)
     if format not in ("html", "md"):
         raise ValueError(f"report format {format!r}: choose html or md")
     path = Path(path) if path else out_dir / f"report.{format}"
     path.parent.mkdir(parents=True, exist_ok=True)
-    from . import identify_report as ir
-    if ir.kind_of(out_dir):  # a sensitivity analysis or a calibration
-        text = ir.html_report(out_dir, path.parent) if format == "html" else ir.markdown_report(out_dir, path.parent)
-        path.write_text(text, encoding="utf-8")
-        return path
-    rep = Report(out_dir)
-    path.write_text(rep.html(path.parent) if format == "html" else rep.markdown(path.parent), encoding="utf-8")
+    path.write_text(WRITERS[folder_kind(out_dir)][format](out_dir, path.parent), encoding="utf-8")
     return path
 
 
@@ -510,9 +368,9 @@ def write_index(root: str | Path, path: str | Path | None = None, format: str = 
                          f"<p class='warn'>No report: {html.escape(err)}</p></section>")
             continue
         rel = target.relative_to(path.parent).as_posix()
-        counts = " ".join(f"{_verdict_badge(v)}&nbsp;{h.status[v]}" for v in VERDICTS if h.status.get(v))
+        counts = H.verdict_counts(h.status, VERDICTS)
         measured = [r for r in rows if r.verdict != NOT_MEASURED]
-        score = "".join(f"<li>{_verdict_badge(r.verdict)} {html.escape(r.quantity)}: {html.escape(r.ours)}</li>"
+        score = "".join(f"<li>{H.verdict_badge(r.verdict)} {html.escape(r.quantity)}: {html.escape(r.ours)}</li>"
                         for r in measured)
         find = "".join(f"<li>{html.escape(s)}</li>" for s in h.findings)
         cards.append(f"<section class='card study'><h2><a href='{html.escape(rel)}'>{html.escape(h.study['name'])}"
@@ -522,5 +380,5 @@ def write_index(root: str | Path, path: str | Path | None = None, format: str = 
                      f"<ul class='findings'>{find}</ul>"
                      + (f"<details><summary>measured quantities</summary><ul>{score}</ul></details>" if score else "")
                      + "</section>")
-    path.write_text(_page(f"cosim studies in {root}", "".join(cards)), encoding="utf-8")
+    path.write_text(H.page(f"cosim studies in {root}", "".join(cards)), encoding="utf-8")
     return path

@@ -136,14 +136,14 @@ def combined_scorecard(folders: list[Path]) -> pd.DataFrame:
 
 def write_reproduction_report(out: Path, results: list[StudyResult], quick: bool, setting: Path | None) -> Path:
     """OUT/report.html: the combined scorecard first, then each study's report (and OUT/index.html)."""
-    from .report import _html_table, _page, _verdict_badge, write_index, write_report
+    from . import html as H
+    from .report import write_index, write_report
     for r in results:
         write_report(r.folder)
     write_index(out)
     card = combined_scorecard([r.folder for r in results])
     card.drop(columns=["key"]).to_csv(out / "scorecard.csv", index=False)
-    counts = " ".join(f"{_verdict_badge(v)}&nbsp;{int((card['verdict'] == v).sum())}" for v in VERDICTS
-                      if (card["verdict"] == v).any())
+    counts = H.verdict_counts({v: int((card["verdict"] == v).sum()) for v in VERDICTS}, VERDICTS)
     show = card.drop(columns=["key"]).rename(columns={"quantity": "Quantity", "paper": "Paper", "ours": "Ours",
                                                       "study": "Study"})
     runs = "".join(f"<li><a href='{html.escape(r.name)}/report.html'>{html.escape(r.name)}</a>: {r.ok} of "
@@ -154,11 +154,11 @@ def write_reproduction_report(out: Path, results: list[StudyResult], quick: bool
     body = (f"<section class='card' id='headline'><h1>Reproduction of Aoi, Yamashita &amp; Tsuchiya (2011), "
             f"Figs. 5–8</h1><p>{what}.</p><p class='small'>Scorecard: {counts}</p></section>"
             f"<section id='scorecard'><h2>Scorecard: the paper against ours</h2>"
-            f"{_html_table(show, 't score')}<p class='small'>One row per quantity and study that measures it; "
+            f"{H.table(show, 't score')}<p class='small'>One row per quantity and study that measures it; "
             f"verdicts and tolerances as in each study's report (quadruped/paper.py TARGETS). CSV: "
             f"<a href='scorecard.csv'>scorecard.csv</a></p></section>"
             f"<section id='studies'><h2>Studies</h2><ul>{runs}</ul><p>All the studies' headlines: "
             f"<a href='index.html'>index.html</a>.</p></section>")
     path = out / "report.html"
-    path.write_text(_page("Reproduction: cosim report", body), encoding="utf-8")
+    path.write_text(H.page("Reproduction: cosim report", body), encoding="utf-8")
     return path
