@@ -99,21 +99,28 @@ def test_dostep_before_initialization_is_an_error(cpg):
     with pytest.raises(FMICallException):
         cpg.fmu.doStep(0.0, H)
     assert any("fmi2DoStep" in m and "instantiated" in m for m in cpg.messages())
-    cpg.init()  # still usable afterwards
+    assert state_of(cpg) == "error"
+    cpg.fmu.reset()  # the way out of the error state: a reset instance starts over
+    cpg.init()
     cpg.step([False] * 4)
 
 
 def test_set_fixed_parameter_after_init_is_rejected(cpg):
     cpg.init()
-    with pytest.raises(FMICallException):
-        cpg.set(l1=0.09)
+    ready = cpg.fmu.getFMUstate()
+    for name, value in (("l1", 0.09), ("knee_dir_hind", 1)):
+        with pytest.raises(FMICallException):
+            cpg.set(**{name: value})
+        assert any(name in m and "fixed" in m for m in cpg.messages())
+        assert state_of(cpg) == "error"
+        cpg.fmu.setFMUstate(ready)  # back to the state saved before the error
     assert cpg.get("l1") == 0.08
-    assert any("l1" in m and "fixed" in m for m in cpg.messages())
-    with pytest.raises(FMICallException):
-        cpg.set(knee_dir_hind=1)
     with pytest.raises(FMICallException):
         cpg.fmu.setReal([cpg.vr["phase_1"]], [1.0])  # outputs are not settable
+    assert any("phase_1" in m and "output" in m for m in cpg.messages())
+    cpg.fmu.setFMUstate(ready)
     cpg.step([False] * 4)
+    cpg.fmu.freeFMUstate(ready)
 
 
 def test_calls_after_terminate_are_errors(cpg):
@@ -155,12 +162,18 @@ def test_bad_tunable_between_steps_is_rejected_and_keeps_the_old_value(cpg):
     cpg.init()
     for _ in range(10):
         cpg.step([False] * 4)
+    ready = cpg.fmu.getFMUstate()
     for name, bad in [("T_st", -0.3), ("D", 0.5), ("swing_height", 0.15)]:
         old = cpg.get(name)
         with pytest.raises(FMICallException):
             cpg.set(**{name: bad})
-        assert cpg.get(name) == old
+        assert cpg.get(name) == old  # readable in the error state, and unchanged
         assert name in cpg.messages()[-1]
+        assert state_of(cpg) == "error"
+        with pytest.raises(FMICallException):  # an instance in error does not step ...
+            cpg.step([False] * 4)
+        cpg.fmu.setFMUstate(ready)  # ... until it is set back to a state saved before the error
+    cpg.fmu.freeFMUstate(ready)
     cpg.set(T_st=0.35)  # a good value is accepted, and the run goes on
     assert cpg.get("T_st") == 0.35
     cpg.step([False] * 4)
@@ -221,3 +234,217 @@ def test_debug_logging_honours_the_categories_asked_for(cpg):
         cpg.step([n > 700, False, False, False])
     assert cpg.get("landings_1") == 1
     assert not [m for s, cat, m in cpg.log if cat == "logEvents"]
+
+
+# ---- the state machine (FMI 2.0, section 4.2.4): one mask per function, every error to the error state
+
+STATES = ("instantiated", "initializationMode", "stepComplete", "terminated", "error")
+ALL = set(STATES)
+#: where each function may be called, by FMI 2.0's table of the Co-Simulation calling sequence (written out
+#: here, not read from the C): after an error only the getters, the FMU-state calls, reset and logging
+ALLOWED = {
+    "fmi2SetDebugLogging": ALL, "fmi2SetupExperiment": {"instantiated"},
+    "fmi2EnterInitializationMode": {"instantiated"}, "fmi2ExitInitializationMode": {"initializationMode"},
+    "fmi2Terminate": {"stepComplete"}, "fmi2Reset": ALL,
+    **{f"fmi2Get{t}": {"initializationMode", "stepComplete", "terminated", "error"}
+       for t in ("Real", "Integer", "Boolean", "String")},
+    **{f"fmi2Set{t}": {"instantiated", "initializationMode", "stepComplete"}
+       for t in ("Real", "Integer", "Boolean", "String")},
+    "fmi2GetFMUstate": ALL - {"error"}, "fmi2SetFMUstate": ALL, "fmi2FreeFMUstate": ALL,
+    "fmi2SerializeFMUstate": ALL, "fmi2DeSerializeFMUstate": ALL,
+    "fmi2DoStep": {"stepComplete"},
+    **{f"fmi2Get{t}Status": {"stepComplete", "terminated"} for t in ("", "Real", "Integer", "Boolean", "String")},
+    # not provided by this FMU (modelDescription.xml's capability flags): an error wherever called
+    "fmi2CancelStep": set(), "fmi2GetDirectionalDerivative": set(), "fmi2SetRealInputDerivatives": set(),
+    "fmi2GetRealOutputDerivatives": set(),
+}
+#: the state an allowed call leaves (others keep the state they were called in)
+AFTER = {"fmi2EnterInitializationMode": "initializationMode", "fmi2ExitInitializationMode": "stepComplete",
+         "fmi2Terminate": "terminated", "fmi2Reset": "instantiated",
+         "fmi2SetFMUstate": "instantiated"}  # the state it sets was saved right after instantiation
+#: the status of an allowed call: fmi2Discard for the status a synchronous doStep does not have
+DISCARD = {"fmi2GetStatus", "fmi2GetIntegerStatus", "fmi2GetStringStatus"}
+
+
+def status(call) -> int:
+    """The fmi2Status of a call through fmpy (which raises for anything worse than fmi2Warning)."""
+    try:
+        call()
+    except FMICallException as e:
+        return e.status
+    return 0
+
+
+def state_of(c: CPGFmu) -> str:
+    """The instance's state, found with FMI calls only: fmi2GetFMUstate is refused in the error state alone;
+    of the others, fmi2SetupExperiment is allowed in instantiated alone, fmi2Terminate in stepComplete alone,
+    and a setter (of nothing) in initializationMode but not in terminated. The saved state undoes each probe."""
+    try:
+        saved = c.fmu.getFMUstate()
+    except FMICallException:
+        return "error"
+    try:
+        for name, probe in (("instantiated", lambda: c.fmu.setupExperiment(startTime=0.0)),
+                            ("stepComplete", c.fmu.terminate),
+                            ("initializationMode", lambda: c.fmu.setBoolean([], []))):
+            ok = status(probe) == 0
+            c.fmu.setFMUstate(saved)
+            if ok:
+                return name
+        return "terminated"
+    finally:
+        c.fmu.freeFMUstate(saved)
+
+
+def instance_in(cpg_fmu, state: str) -> CPGFmu:
+    """A fresh instance brought to ``state`` by the ordinary calls (the error: a step from the wrong time);
+    ``c.saved`` is a state saved right after instantiation."""
+    c = CPGFmu(cpg_fmu, H)
+    c.saved = c.fmu.getFMUstate()
+    if state != "instantiated":
+        c.fmu.setupExperiment(startTime=0.0)
+        c.fmu.enterInitializationMode()
+    if state in ("stepComplete", "terminated", "error"):
+        c.fmu.exitInitializationMode()
+    if state == "terminated":
+        c.fmu.terminate()
+    if state == "error":
+        assert status(lambda: c.fmu.doStep(5 * H, H)) == 3
+    return c
+
+
+def call_of(c: CPGFmu, function: str):
+    """``function`` called with arguments that are valid wherever it is allowed."""
+    f, vr = c.fmu, c.vr
+    calls = {
+        "fmi2SetDebugLogging": lambda: f.setDebugLogging(True, ["logStatusError"]),
+        "fmi2SetupExperiment": lambda: f.setupExperiment(startTime=0.0),
+        "fmi2EnterInitializationMode": f.enterInitializationMode,
+        "fmi2ExitInitializationMode": f.exitInitializationMode,
+        "fmi2Terminate": f.terminate, "fmi2Reset": f.reset,
+        "fmi2GetReal": lambda: f.getReal([vr["phase_1"]]), "fmi2GetInteger": lambda: f.getInteger([vr["landings_1"]]),
+        "fmi2GetBoolean": lambda: f.getBoolean([vr["contact_1"]]), "fmi2GetString": lambda: f.getString([]),
+        "fmi2SetReal": lambda: f.setReal([vr["T_st"]], [0.3]), "fmi2SetInteger": lambda: f.setInteger([], []),
+        "fmi2SetBoolean": lambda: f.setBoolean([vr["contact_1"]], [False]), "fmi2SetString": lambda: f.setString([], []),
+        "fmi2GetFMUstate": lambda: f.freeFMUstate(f.getFMUstate()),
+        "fmi2SetFMUstate": lambda: f.setFMUstate(c.saved), "fmi2FreeFMUstate": lambda: f.freeFMUstate(c.saved),
+        "fmi2SerializeFMUstate": lambda: f.serializeFMUstate(c.saved),
+        "fmi2DeSerializeFMUstate": lambda: c.fmu.freeFMUstate(f.deSerializeFMUstate(c.serialized)),
+        "fmi2DoStep": lambda: f.doStep(0.0, H),
+        "fmi2GetStatus": lambda: f.getStatus(0), "fmi2GetRealStatus": lambda: f.getRealStatus(2),
+        "fmi2GetIntegerStatus": lambda: f.getIntegerStatus(0), "fmi2GetBooleanStatus": lambda: f.getBooleanStatus(3),
+        "fmi2GetStringStatus": lambda: f.getStringStatus(0),
+        "fmi2CancelStep": f.cancelStep,
+        "fmi2GetDirectionalDerivative": lambda: f.getDirectionalDerivative([vr["phase_1"]], [vr["T_st"]], [1.0]),
+        "fmi2SetRealInputDerivatives": lambda: f.setRealInputDerivatives([vr["T_st"]], [1], [0.0]),
+        "fmi2GetRealOutputDerivatives": lambda: f.getRealOutputDerivatives([vr["phase_1"]], [1]),
+    }
+    return calls[function]
+
+
+def test_the_state_probe_follows_the_lifecycle(cpg):
+    assert state_of(cpg) == "instantiated"
+    cpg.fmu.setupExperiment(startTime=0.0)
+    cpg.fmu.enterInitializationMode()
+    assert state_of(cpg) == "initializationMode"
+    cpg.fmu.exitInitializationMode()
+    assert state_of(cpg) == "stepComplete"
+    cpg.step([False] * 4)
+    assert state_of(cpg) == "stepComplete"
+    cpg.step([False] * 4)  # the probe undid its own calls: the run goes on at t = 2 h
+    cpg.fmu.terminate()
+    assert state_of(cpg) == "terminated"
+    cpg.fmu.reset()
+    assert state_of(cpg) == "instantiated"
+
+
+@pytest.mark.parametrize("function", sorted(ALLOWED))
+def test_each_function_is_allowed_where_fmi_allows_it_and_an_error_anywhere_else(cpg_fmu, function):
+    """In each state: an allowed call succeeds and leaves the state FMI 2.0 says; any other call returns
+    fmi2Error, logs why, and leaves the instance in the error state."""
+    wrong = []
+    serialized = instance_serialized(cpg_fmu)
+    for state in STATES:
+        c = instance_in(cpg_fmu, state)
+        c.serialized = serialized
+        try:
+            n_log = len(c.log)
+            got = status(call_of(c, function))
+            if state in ALLOWED[function]:
+                want_status, want_state = (2 if function in DISCARD else 0), AFTER.get(function, state)
+            else:
+                want_status, want_state = 3, "error"
+            after = state_of(c)
+            logged = [m for st, _, m in c.log[n_log:] if st == 3]
+            if (got, after) != (want_status, want_state) or (want_status == 3 and not logged):
+                wrong.append(f"{state}: status {got}, then {after} (want {want_status}, {want_state}); log {logged}")
+        finally:
+            if function != "fmi2FreeFMUstate":
+                c.fmu.freeFMUstate(c.saved)
+            c.close()
+    assert not wrong, f"{function}: " + "; ".join(wrong)
+
+
+def instance_serialized(cpg_fmu) -> bytes:
+    """A serialized state of this FMU, from an instance of its own (for calls made in the error state)."""
+    other = CPGFmu(cpg_fmu, H)
+    try:
+        return other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+    finally:
+        other.close()
+
+
+@pytest.mark.parametrize("error", ["exit-init", "tunable", "fixed", "output", "unknown-vr", "null", "time",
+                                   "category"])
+def test_every_error_ends_in_the_error_state_and_a_saved_state_resumes_the_run(cpg, error):
+    """Whatever the error (the model's parameter check, a bad argument, a call from the wrong time), the
+    instance is in the error state: it does not step, its values stay readable; fmi2SetFMUstate with a state
+    saved before the error resumes the run exactly, and fmi2Reset starts it over."""
+    import ctypes
+    if error == "exit-init":
+        cpg.fmu.setupExperiment(startTime=0.0)
+        cpg.fmu.enterInitializationMode()
+        cpg.set(T_st=-1.0)
+        saved = cpg.fmu.getFMUstate()
+        assert status(cpg.fmu.exitInitializationMode) == 3
+    else:
+        cpg.init()
+        for _ in range(300):
+            cpg.step([False] * 4)
+        saved = cpg.fmu.getFMUstate()
+        vr = cpg.vr
+        bad = {"tunable": lambda: cpg.set(T_st=-0.3), "fixed": lambda: cpg.set(l1=0.09),
+               "output": lambda: cpg.fmu.setReal([vr["phase_1"]], [1.0]),
+               "unknown-vr": lambda: cpg.fmu.getReal([10_000]),
+               "null": lambda: cpg.fmu.fmi2GetReal(cpg.fmu.component, None, 1, None),
+               "time": lambda: cpg.fmu.doStep(0.0, H),
+               "category": lambda: cpg.fmu.setDebugLogging(True, ["logEverything"])}[error]
+        assert status(bad) == 3
+    assert state_of(cpg) == "error"
+    assert any(st == 3 for st, _, _ in cpg.log)
+    assert cpg.get("T_sw") == 0.1 and math.isfinite(cpg.get("phase_1"))   # readable for diagnosis
+    assert status(lambda: cpg.fmu.doStep(cpg.n * H, H)) == 3              # no step in the error state
+    assert status(lambda: cpg.set(T_st=0.3)) == 3 and status(cpg.fmu.terminate) == 3
+    cpg.fmu.setFMUstate(saved)
+    cpg.fmu.freeFMUstate(saved)
+    if error == "exit-init":
+        assert state_of(cpg) == "initializationMode"
+        cpg.set(T_st=0.3)
+        cpg.fmu.exitInitializationMode()
+    assert state_of(cpg) == "stepComplete"
+    resumed = []
+    for _ in range(200):
+        cpg.step([False] * 4)
+        resumed.append(cpg.phase)
+    # reset: the same steps as a run that never erred give the same bits
+    cpg.fmu.reset()
+    assert state_of(cpg) == "instantiated"
+    cpg.n = 0
+    cpg.init(**({"T_st": 0.3} if error == "exit-init" else {}))
+    for _ in range(300 if error != "exit-init" else 0):
+        cpg.step([False] * 4)
+    again = []
+    for _ in range(200):
+        cpg.step([False] * 4)
+        again.append(cpg.phase)
+    assert np.array_equal(np.array(resumed), np.array(again))

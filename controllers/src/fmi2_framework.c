@@ -6,9 +6,12 @@
  * controllers/build.py from the model's variables, together with modelDescription.xml). The
  * built-in CPGs (model.c) and the tutorial's C controller use it alike.
  *
- * It enforces the FMI 2.0 Co-Simulation state machine: a call that is not allowed in
- * the current state, or on a NULL instance, returns fmi2Error (and logs if it can)
- * without changing the state.
+ * It enforces the FMI 2.0 Co-Simulation state machine (FMI 2.0, section 4.2.4): each function
+ * has one named mask of the states it may be called in (MASK_fmi2...). A call outside its mask,
+ * and any other error, returns fmi2Error, logs why (logStatusError) and leaves the instance in
+ * the error state, where FMI 2.0 (section 2.1.3) allows only what can still help: the getters
+ * (for diagnosis), fmi2SetFMUstate with a state saved before the error, fmi2Reset and
+ * fmi2FreeInstance. A call on a NULL instance returns fmi2Error and changes nothing.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -22,18 +25,50 @@
 
 #define UNUSED(x) (void)(x)
 
+/* The states of FMI 2.0 Co-Simulation an instance of this FMU can be in. stepInProgress, stepFailed
+ * and stepCanceled are never entered: fmi2DoStep computes the whole step before it returns and
+ * never returns fmi2Pending or fmi2Discard. */
 typedef enum {
     ST_INSTANTIATED = 1 << 0,
-    ST_INIT = 1 << 1,
+    ST_INIT = 1 << 1,         /* initializationMode */
     ST_STEP_COMPLETE = 1 << 2,
-    ST_STEP_FAILED = 1 << 3,
-    ST_TERMINATED = 1 << 4,
-    ST_ERROR = 1 << 5
+    ST_TERMINATED = 1 << 3,
+    ST_ERROR = 1 << 4         /* after any fmi2Error */
 } FWState;
 
-#define ANY_STATE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
-#define GET_STATES (ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
-#define SET_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE)
+#define ANY_STATE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+
+/* Where each function may be called: FMI 2.0, section 4.2.4, the table of the Co-Simulation calling
+ * sequence, restricted to the states above (in the error state: see the comment at the top). */
+#define MASK_fmi2SetDebugLogging ANY_STATE
+#define MASK_fmi2SetupExperiment ST_INSTANTIATED
+#define MASK_fmi2EnterInitializationMode ST_INSTANTIATED
+#define MASK_fmi2ExitInitializationMode ST_INIT
+#define MASK_fmi2Terminate ST_STEP_COMPLETE
+#define MASK_fmi2Reset ANY_STATE
+#define MASK_fmi2GetReal (ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define MASK_fmi2GetInteger MASK_fmi2GetReal
+#define MASK_fmi2GetBoolean MASK_fmi2GetReal
+#define MASK_fmi2GetString MASK_fmi2GetReal
+#define MASK_fmi2SetReal (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE)
+#define MASK_fmi2SetInteger MASK_fmi2SetReal
+#define MASK_fmi2SetBoolean MASK_fmi2SetReal
+#define MASK_fmi2SetString MASK_fmi2SetReal
+#define MASK_fmi2GetFMUstate (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED) /* not of an error */
+#define MASK_fmi2SetFMUstate ANY_STATE /* the way back from an error to a state saved before it */
+#define MASK_fmi2FreeFMUstate ANY_STATE
+#define MASK_fmi2SerializedFMUstateSize ANY_STATE
+#define MASK_fmi2SerializeFMUstate ANY_STATE
+#define MASK_fmi2DeSerializeFMUstate ANY_STATE
+#define MASK_fmi2DoStep ST_STEP_COMPLETE
+#define MASK_fmi2GetStatus (ST_STEP_COMPLETE | ST_TERMINATED)
+#define MASK_fmi2GetRealStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetIntegerStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetBooleanStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetStringStatus MASK_fmi2GetStatus
+/* Not provided (the capability flags of modelDescription.xml say so): an error in every state.
+ * fmi2GetDirectionalDerivative, fmi2SetRealInputDerivatives, fmi2GetRealOutputDerivatives,
+ * fmi2CancelStep and the Model Exchange functions. */
 
 /* Everything an FMU state snapshot must restore. */
 typedef struct {
@@ -78,7 +113,18 @@ static void fw_log(const Instance *c, fmi2Status status, const char *category, c
     c->cb.logger(c->cb.componentEnvironment, c->instance_name, status, category, buf);
 }
 
-#define LOG_ERROR(c, ...) fw_log((c), fmi2Error, "logStatusError", __VA_ARGS__)
+/* The one way an error leaves a function: log why, move the instance to the error state, return
+ * fmi2Error. */
+static fmi2Status fail(Instance *c, const char *fmt, ...) {
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    fw_log(c, fmi2Error, "logStatusError", "%s", buf);
+    c->s.state = ST_ERROR;
+    return fmi2Error;
+}
 
 /* fw_event_fn for the model: an event in the logEvents category, prefixed with the time. */
 static void log_event(void *ctx, const char *fmt, ...) {
@@ -96,20 +142,18 @@ static const char *state_name(FWState s) {
     case ST_INSTANTIATED: return "instantiated";
     case ST_INIT: return "initializationMode";
     case ST_STEP_COMPLETE: return "stepComplete";
-    case ST_STEP_FAILED: return "stepFailed";
     case ST_TERMINATED: return "terminated";
     default: return "error";
     }
 }
 
-/* NULL instance -> fmi2Error (nothing to log with); wrong state -> log and fmi2Error. */
-#define CHECK(c, allowed, fname)                                                                           \
+/* The state check at the top of every function F: a NULL instance -> fmi2Error (nothing to log with,
+ * no state to change); a state outside MASK_F -> fail (logged, error state). */
+#define CHECK(c, F)                                                                                        \
     do {                                                                                                   \
         if (!(c)) return fmi2Error;                                                                        \
-        if (!((c)->s.state & (allowed))) {                                                                 \
-            LOG_ERROR((c), "%s: not allowed in state %s", (fname), state_name((c)->s.state));              \
-            return fmi2Error;                                                                              \
-        }                                                                                                  \
+        if (!((c)->s.state & (MASK_##F))) return fail((c), "%s: not allowed in state %s", #F,             \
+                                                      state_name((c)->s.state));                           \
     } while (0)
 
 /* ---------- variable access through the generated table ---------- */
@@ -133,12 +177,11 @@ static void set_defaults(Instance *c) {
 
 static int check_vr(Instance *c, fmi2ValueReference vr, int type, const char *fname) {
     if (vr >= FW_N_VARIABLES) {
-        LOG_ERROR(c, "%s: unknown value reference %u", fname, (unsigned)vr);
+        fail(c, "%s: unknown value reference %u", fname, (unsigned)vr);
         return 0;
     }
     if (FW_VARIABLES[vr].type != type) {
-        LOG_ERROR(c, "%s: variable %s (value reference %u) has another type", fname, FW_VARIABLES[vr].name,
-                  (unsigned)vr);
+        fail(c, "%s: variable %s (value reference %u) has another type", fname, FW_VARIABLES[vr].name, (unsigned)vr);
         return 0;
     }
     return 1;
@@ -153,14 +196,11 @@ static void refresh_init_outputs(Instance *c) {
     }
 }
 
+/* The getters' common body, after the state check. */
 static fmi2Status get_values(Instance *c, const fmi2ValueReference vr[], size_t nvr, void *value, int type,
                              const char *fname) {
     size_t k;
-    CHECK(c, GET_STATES, fname);
-    if (nvr > 0 && (!vr || !value)) {
-        LOG_ERROR(c, "%s: NULL argument", fname);
-        return fmi2Error;
-    }
+    if (nvr > 0 && (!vr || !value)) return fail(c, "%s: NULL argument", fname);
     refresh_init_outputs(c);
     for (k = 0; k < nvr; k++) {
         if (!check_vr(c, vr[k], type, fname)) return fmi2Error;
@@ -177,23 +217,17 @@ static fmi2Status set_one(Instance *c, fmi2ValueReference vr, int type, const vo
     char msg[384];
     if (!check_vr(c, vr, type, fname)) return fmi2Error;
     v = &FW_VARIABLES[vr];
-    if (v->kind == FW_KIND_OUTPUT) {
-        LOG_ERROR(c, "%s: %s is an output and cannot be set", fname, v->name);
-        return fmi2Error;
-    }
-    if (c->s.state == ST_STEP_COMPLETE && v->kind == FW_KIND_FIXED) {
-        LOG_ERROR(c, "%s: %s is a fixed parameter; it can only be set before exitInitializationMode", fname,
-                  v->name);
-        return fmi2Error;
-    }
+    if (v->kind == FW_KIND_OUTPUT) return fail(c, "%s: %s is an output and cannot be set", fname, v->name);
+    if (c->s.state == ST_STEP_COMPLETE && v->kind == FW_KIND_FIXED)
+        return fail(c, "%s: %s is a fixed parameter; it can only be set before exitInitializationMode", fname,
+                    v->name);
     if (type == FW_TYPE_REAL) {
         double *f = (double *)field_ptr(c, vr), old = *f;
         *f = *(const double *)value;
         if (c->s.state == ST_STEP_COMPLETE && v->kind == FW_KIND_TUNABLE) {
             if (fw_check_parameters(&c->s.model, msg, sizeof msg) != 0) {
                 *f = old;
-                LOG_ERROR(c, "%s: rejected %s: %s; keeping %s = %g", fname, v->name, msg, v->name, old);
-                return fmi2Error;
+                return fail(c, "%s: rejected %s: %s; keeping %s = %g", fname, v->name, msg, v->name, old);
             }
             fw_update_outputs(&c->s.model);
         }
@@ -203,8 +237,7 @@ static fmi2Status set_one(Instance *c, fmi2ValueReference vr, int type, const vo
         if (c->s.state == ST_STEP_COMPLETE && v->kind == FW_KIND_TUNABLE) {
             if (fw_check_parameters(&c->s.model, msg, sizeof msg) != 0) {
                 *f = old;
-                LOG_ERROR(c, "%s: rejected %s: %s; keeping %s = %d", fname, v->name, msg, v->name, old);
-                return fmi2Error;
+                return fail(c, "%s: rejected %s: %s; keeping %s = %d", fname, v->name, msg, v->name, old);
             }
             fw_update_outputs(&c->s.model);
         }
@@ -224,12 +257,11 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
     Instance *c = (Instance *)comp;
     size_t k;
     int events = nCategories == 0; /* no categories named: all of them (FMI 2.0, 2.1.5) */
-    CHECK(c, ANY_STATE, "fmi2SetDebugLogging");
+    CHECK(c, fmi2SetDebugLogging);
     for (k = 0; k < nCategories; k++) {
         const char *cat = categories ? categories[k] : NULL;
         if (!cat || (strcmp(cat, "logEvents") && strcmp(cat, "logStatusError") && strcmp(cat, "logStatusWarning"))) {
-            LOG_ERROR(c, "fmi2SetDebugLogging: unknown log category %s", cat ? cat : "(null)");
-            return fmi2Error;
+            return fail(c, "fmi2SetDebugLogging: unknown log category %s", cat ? cat : "(null)");
         }
         if (!strcmp(cat, "logEvents")) events = 1;
     }
@@ -287,10 +319,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     Instance *c = (Instance *)comp;
     UNUSED(toleranceDefined);
     UNUSED(tolerance);
-    CHECK(c, ST_INSTANTIATED, "fmi2SetupExperiment");
+    CHECK(c, fmi2SetupExperiment);
     if (stopTimeDefined && stopTime < startTime) {
-        LOG_ERROR(c, "fmi2SetupExperiment: stopTime %g < startTime %g", stopTime, startTime);
-        return fmi2Error;
+        return fail(c, "fmi2SetupExperiment: stopTime %g < startTime %g", stopTime, startTime);
     }
     c->s.start_time = startTime;
     c->s.stop_time = stopTime;
@@ -300,7 +331,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    CHECK(c, ST_INSTANTIATED, "fmi2EnterInitializationMode");
+    CHECK(c, fmi2EnterInitializationMode);
     c->s.state = ST_INIT;
     c->s.init_dirty = 1;
     return fmi2OK;
@@ -309,11 +340,9 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     char msg[384];
-    CHECK(c, ST_INIT, "fmi2ExitInitializationMode");
+    CHECK(c, fmi2ExitInitializationMode);
     if (fw_check_parameters(&c->s.model, msg, sizeof msg) != 0) {
-        LOG_ERROR(c, "fmi2ExitInitializationMode: invalid parameter: %s", msg);
-        c->s.state = ST_ERROR;
-        return fmi2Error;
+        return fail(c, "fmi2ExitInitializationMode: invalid parameter: %s", msg);
     }
     fw_initialize(&c->s.model);
     c->s.init_dirty = 0;
@@ -323,14 +352,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED, "fmi2Terminate");
+    CHECK(c, fmi2Terminate);
     c->s.state = ST_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    CHECK(c, ANY_STATE, "fmi2Reset");
+    CHECK(c, fmi2Reset);
     set_defaults(c);
     c->s.start_time = 0.0;
     c->s.stop_time = 0.0;
@@ -340,37 +369,37 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 }
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    return get_values((Instance *)comp, vr, nvr, value, FW_TYPE_REAL, "fmi2GetReal");
+    Instance *c = (Instance *)comp;
+    CHECK(c, fmi2GetReal);
+    return get_values(c, vr, nvr, value, FW_TYPE_REAL, "fmi2GetReal");
 }
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    return get_values((Instance *)comp, vr, nvr, value, FW_TYPE_INTEGER, "fmi2GetInteger");
+    Instance *c = (Instance *)comp;
+    CHECK(c, fmi2GetInteger);
+    return get_values(c, vr, nvr, value, FW_TYPE_INTEGER, "fmi2GetInteger");
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    return get_values((Instance *)comp, vr, nvr, value, FW_TYPE_BOOLEAN, "fmi2GetBoolean");
+    Instance *c = (Instance *)comp;
+    CHECK(c, fmi2GetBoolean);
+    return get_values(c, vr, nvr, value, FW_TYPE_BOOLEAN, "fmi2GetBoolean");
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     Instance *c = (Instance *)comp;
     UNUSED(vr);
     UNUSED(value);
-    CHECK(c, GET_STATES, "fmi2GetString");
-    if (nvr > 0) {
-        LOG_ERROR(c, "fmi2GetString: this FMU has no String variables");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2GetString);
+    if (nvr > 0) return fail(c, "fmi2GetString: this FMU has no String variables");
     return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     size_t k;
-    CHECK(c, SET_STATES, "fmi2SetReal");
-    if (nvr > 0 && (!vr || !value)) {
-        LOG_ERROR(c, "fmi2SetReal: NULL argument");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SetReal);
+    if (nvr > 0 && (!vr || !value)) return fail(c, "fmi2SetReal: NULL argument");
     for (k = 0; k < nvr; k++) {
         double x = value[k];
         if (set_one(c, vr[k], FW_TYPE_REAL, &x, "fmi2SetReal") != fmi2OK) return fmi2Error;
@@ -381,11 +410,8 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     Instance *c = (Instance *)comp;
     size_t k;
-    CHECK(c, SET_STATES, "fmi2SetInteger");
-    if (nvr > 0 && (!vr || !value)) {
-        LOG_ERROR(c, "fmi2SetInteger: NULL argument");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SetInteger);
+    if (nvr > 0 && (!vr || !value)) return fail(c, "fmi2SetInteger: NULL argument");
     for (k = 0; k < nvr; k++) {
         int x = value[k];
         if (set_one(c, vr[k], FW_TYPE_INTEGER, &x, "fmi2SetInteger") != fmi2OK) return fmi2Error;
@@ -396,11 +422,8 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     Instance *c = (Instance *)comp;
     size_t k;
-    CHECK(c, SET_STATES, "fmi2SetBoolean");
-    if (nvr > 0 && (!vr || !value)) {
-        LOG_ERROR(c, "fmi2SetBoolean: NULL argument");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SetBoolean);
+    if (nvr > 0 && (!vr || !value)) return fail(c, "fmi2SetBoolean: NULL argument");
     for (k = 0; k < nvr; k++) {
         int x = value[k] ? 1 : 0;
         if (set_one(c, vr[k], FW_TYPE_BOOLEAN, &x, "fmi2SetBoolean") != fmi2OK) return fmi2Error;
@@ -412,31 +435,20 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
     Instance *c = (Instance *)comp;
     UNUSED(vr);
     UNUSED(value);
-    CHECK(c, SET_STATES, "fmi2SetString");
-    if (nvr > 0) {
-        LOG_ERROR(c, "fmi2SetString: this FMU has no String variables");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SetString);
+    if (nvr > 0) return fail(c, "fmi2SetString: this FMU has no String variables");
     return fmi2OK;
 }
 
 /* ---------- FMU state (the model is plain data, so a snapshot is a copy) ---------- */
 
-#define FMUSTATE_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
-
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     Instance *c = (Instance *)comp;
-    CHECK(c, FMUSTATE_STATES, "fmi2GetFMUstate");
-    if (!FMUstate) {
-        LOG_ERROR(c, "fmi2GetFMUstate: NULL argument");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2GetFMUstate);
+    if (!FMUstate) return fail(c, "fmi2GetFMUstate: NULL argument");
     if (!*FMUstate) {
         *FMUstate = fw_alloc(&c->cb, sizeof(Snapshot));
-        if (!*FMUstate) {
-            LOG_ERROR(c, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
+        if (!*FMUstate) return fail(c, "fmi2GetFMUstate: out of memory");
     }
     memcpy(*FMUstate, &c->s, sizeof(Snapshot));
     return fmi2OK;
@@ -444,18 +456,15 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     Instance *c = (Instance *)comp;
-    CHECK(c, FMUSTATE_STATES, "fmi2SetFMUstate");
-    if (!FMUstate) {
-        LOG_ERROR(c, "fmi2SetFMUstate: NULL state");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SetFMUstate);
+    if (!FMUstate) return fail(c, "fmi2SetFMUstate: NULL state");
     memcpy(&c->s, FMUstate, sizeof(Snapshot));
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     Instance *c = (Instance *)comp;
-    CHECK(c, FMUSTATE_STATES, "fmi2FreeFMUstate");
+    CHECK(c, fmi2FreeFMUstate);
     if (FMUstate && *FMUstate) {
         fw_free(&c->cb, *FMUstate);
         *FMUstate = NULL;
@@ -466,11 +475,8 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate, size_t *size) {
     Instance *c = (Instance *)comp;
     UNUSED(FMUstate);
-    CHECK(c, FMUSTATE_STATES, "fmi2SerializedFMUstateSize");
-    if (!size) {
-        LOG_ERROR(c, "fmi2SerializedFMUstateSize: NULL argument");
-        return fmi2Error;
-    }
+    CHECK(c, fmi2SerializedFMUstateSize);
+    if (!size) return fail(c, "fmi2SerializedFMUstateSize: NULL argument");
     *size = sizeof(unsigned) + sizeof(Snapshot);
     return fmi2OK;
 }
@@ -478,10 +484,9 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate,
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     Instance *c = (Instance *)comp;
     unsigned magic = SNAPSHOT_MAGIC;
-    CHECK(c, FMUSTATE_STATES, "fmi2SerializeFMUstate");
+    CHECK(c, fmi2SerializeFMUstate);
     if (!FMUstate || !serializedState || size < sizeof magic + sizeof(Snapshot)) {
-        LOG_ERROR(c, "fmi2SerializeFMUstate: NULL state or buffer too small");
-        return fmi2Error;
+        return fail(c, "fmi2SerializeFMUstate: NULL state or buffer too small");
     }
     memcpy(serializedState, &magic, sizeof magic);
     memcpy(serializedState + sizeof magic, FMUstate, sizeof(Snapshot));
@@ -492,21 +497,14 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
                                    fmi2FMUstate *FMUstate) {
     Instance *c = (Instance *)comp;
     unsigned magic = 0;
-    CHECK(c, FMUSTATE_STATES, "fmi2DeSerializeFMUstate");
+    CHECK(c, fmi2DeSerializeFMUstate);
     if (!serializedState || !FMUstate || size != sizeof magic + sizeof(Snapshot)) {
-        LOG_ERROR(c, "fmi2DeSerializeFMUstate: NULL argument or wrong size");
-        return fmi2Error;
+        return fail(c, "fmi2DeSerializeFMUstate: NULL argument or wrong size");
     }
     memcpy(&magic, serializedState, sizeof magic);
-    if (magic != SNAPSHOT_MAGIC) {
-        LOG_ERROR(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
-        return fmi2Error;
-    }
+    if (magic != SNAPSHOT_MAGIC) return fail(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
     if (!*FMUstate) *FMUstate = fw_alloc(&c->cb, sizeof(Snapshot));
-    if (!*FMUstate) {
-        LOG_ERROR(c, "fmi2DeSerializeFMUstate: out of memory");
-        return fmi2Error;
-    }
+    if (!*FMUstate) return fail(c, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(*FMUstate, serializedState + sizeof magic, sizeof(Snapshot));
     return fmi2OK;
 }
@@ -522,8 +520,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
     UNUSED(dvKnown);
     UNUSED(dvUnknown);
     if (!c) return fmi2Error;
-    LOG_ERROR(c, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)");
-    return fmi2Error;
+    return fail(c, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)");
 }
 
 /* ---------- Model Exchange: not supported ---------- */
@@ -531,8 +528,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
 #define NOT_ME(c, fname)                                                                                   \
     do {                                                                                                   \
         if (!(c)) return fmi2Error;                                                                        \
-        LOG_ERROR((Instance *)(c), "%s: this is a Co-Simulation FMU", fname);                             \
-        return fmi2Error;                                                                                  \
+        return fail((Instance *)(c), "%s: this is a Co-Simulation FMU", fname);                           \
     } while (0)
 
 fmi2Status fmi2EnterEventMode(fmi2Component c) { NOT_ME(c, "fmi2EnterEventMode"); }
@@ -597,8 +593,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueRefere
     UNUSED(order);
     UNUSED(value);
     if (!c) return fmi2Error;
-    LOG_ERROR(c, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)");
-    return fmi2Error;
+    return fail(c, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -609,8 +604,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
     UNUSED(order);
     UNUSED(value);
     if (!c) return fmi2Error;
-    LOG_ERROR(c, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)");
-    return fmi2Error;
+    return fail(c, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)");
 }
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
@@ -618,22 +612,19 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     Instance *c = (Instance *)comp;
     double t_expected, tol;
     UNUSED(noSetFMUStatePriorToCurrentPoint);
-    CHECK(c, ST_STEP_COMPLETE, "fmi2DoStep");
+    CHECK(c, fmi2DoStep);
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
-        LOG_ERROR(c, "fmi2DoStep: communicationStepSize = %g s must be > 0", communicationStepSize);
-        return fmi2Error;
+        return fail(c, "fmi2DoStep: communicationStepSize = %g s must be > 0", communicationStepSize);
     }
     t_expected = c->s.start_time + fw_elapsed(&c->s.model);
     tol = 1e-3 * communicationStepSize;
     if (fabs(currentCommunicationPoint - t_expected) > tol) {
-        LOG_ERROR(c, "fmi2DoStep: currentCommunicationPoint = %.17g s, expected %.17g s", currentCommunicationPoint,
+        return fail(c, "fmi2DoStep: currentCommunicationPoint = %.17g s, expected %.17g s", currentCommunicationPoint,
                   t_expected);
-        return fmi2Error;
     }
     if (c->s.stop_time_defined && currentCommunicationPoint + communicationStepSize > c->s.stop_time + tol) {
-        LOG_ERROR(c, "fmi2DoStep: step to %.17g s passes stopTime %.17g s",
+        return fail(c, "fmi2DoStep: step to %.17g s passes stopTime %.17g s",
                   currentCommunicationPoint + communicationStepSize, c->s.stop_time);
-        return fmi2Error;
     }
     fw_do_step(&c->s.model, communicationStepSize, c->logging_on ? log_event : NULL, c);
     return fmi2OK;
@@ -642,21 +633,20 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
 fmi2Status fmi2CancelStep(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     if (!c) return fmi2Error;
-    LOG_ERROR(c, "fmi2CancelStep: doStep is synchronous; nothing to cancel");
-    return fmi2Error;
+    return fail(c, "fmi2CancelStep: doStep is synchronous; nothing to cancel");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {
     Instance *c = (Instance *)comp;
     UNUSED(s);
     UNUSED(value);
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED, "fmi2GetStatus");
+    CHECK(c, fmi2GetStatus);
     return fmi2Discard; /* doStep is synchronous: no pending status */
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
     Instance *c = (Instance *)comp;
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED, "fmi2GetRealStatus");
+    CHECK(c, fmi2GetRealStatus);
     if (s == fmi2LastSuccessfulTime && value) {
         *value = c->s.start_time + fw_elapsed(&c->s.model);
         return fmi2OK;
@@ -668,13 +658,13 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2
     Instance *c = (Instance *)comp;
     UNUSED(s);
     UNUSED(value);
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED, "fmi2GetIntegerStatus");
+    CHECK(c, fmi2GetIntegerStatus);
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
     Instance *c = (Instance *)comp;
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED, "fmi2GetBooleanStatus");
+    CHECK(c, fmi2GetBooleanStatus);
     if (s == fmi2Terminated && value) {
         *value = fmi2False; /* the model never asks to stop */
         return fmi2OK;
@@ -686,6 +676,6 @@ fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2S
     Instance *c = (Instance *)comp;
     UNUSED(s);
     UNUSED(value);
-    CHECK(c, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED, "fmi2GetStringStatus");
+    CHECK(c, fmi2GetStringStatus);
     return fmi2Discard;
 }
