@@ -37,6 +37,7 @@ def test_delta12_locks_to_pi_at_the_two_oscillator_rate(make_cpg):
     phi0["phi0_2"] %= 2 * math.pi
     c = make_cpg(K_1_2=K, K_2_1=K, **phi0)
     worst = 0.0
+    x_at = {}
     for n in range(1, 3001):
         c.step(NO_CONTACT)
         if n % 100 == 0:
@@ -44,10 +45,11 @@ def test_delta12_locks_to_pi_at_the_two_oscillator_rate(make_cpg):
             x = (wrap(p[0] - p[1]) - math.pi + math.pi) % (2 * math.pi) - math.pi
             x_exact = 2 * math.atan(math.tan(x0 / 2) * math.exp(-2 * K * n * H))
             worst = max(worst, abs(x - x_exact))
+            x_at[n] = x
     assert worst < 1e-9
-    # the rate is 2K, not K: after 0.1 s the K-rate solution is far off
-    assert abs(2 * math.atan(math.tan(x0 / 2) * math.exp(-K * 0.1)) -
-               2 * math.atan(math.tan(x0 / 2) * math.exp(-2 * K * 0.1))) > 1e-2
+    # the FMU's D12 decays at 2K, not at K (one oscillator's rate): after 0.1 s it is far from the K-rate law
+    x_k_rate = 2 * math.atan(math.tan(x0 / 2) * math.exp(-K * 0.1))
+    assert abs(x_at[1000] - x_k_rate) > 1e-2 and abs(x_at[1000]) < abs(x_k_rate)
 
 
 def test_delta13_is_neutral_without_resetting(make_cpg):

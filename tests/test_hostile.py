@@ -7,6 +7,7 @@ field, variable or unit) is named, and that nothing already computed was lost. S
 from __future__ import annotations
 
 import json
+import re
 import os
 import signal
 import socket
@@ -17,6 +18,7 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -81,6 +83,9 @@ def parts_snapshot(out: Path) -> dict[str, bytes]:
 
 # ------------------------------------------------------------------ fixtures
 
+#: when the NaN-producing faulty controllers start producing NaN (s): after the first landings
+NAN_AT_S = 0.5
+
 @pytest.fixture(scope="module")
 def faulty(tmp_path_factory):
     d = tmp_path_factory.mktemp("faulty")
@@ -88,8 +93,9 @@ def faulty(tmp_path_factory):
     # validation (which drives the controller alone with its contract's parameters; swing_height is not
     # one of them) passes and the fault happens inside a run
     return {"segfault": faulty_fmus.segfaulting(d, 0.1, swing_height_at_least=0.018),
-            "nan_phases": faulty_fmus.nan_phases(d, swing_height_at_least=0.018),
-            "nan_targets": faulty_fmus.nan_targets(d, 0.05, swing_height_at_least=0.018),
+            # the NaN faults after the first landings, so that the failing run has events to check
+            "nan_phases": faulty_fmus.nan_phases(d, NAN_AT_S, swing_height_at_least=0.018),
+            "nan_targets": faulty_fmus.nan_targets(d, NAN_AT_S, swing_height_at_least=0.018),
             "hang": faulty_fmus.hanging(d, 0.05, swing_height_at_least=0.018)}
 
 
@@ -311,17 +317,21 @@ def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path, capsys, faulty, monkey
 
 @pytest.mark.parametrize("which, var", [("nan_phases", "phase_1"), ("nan_targets", "theta_ref_2_1")])
 def test_non_finite_outputs_fail_the_run_naming_unit_variable_and_time(tmp_path, capsys, faulty, which, var):
-    p = grid(tmp_path, faulty[which], heights=(0.015, 0.02))
+    p = grid(tmp_path, faulty[which], heights=(0.015, 0.02), dur=0.8)
     code, stdout, err = cli(capsys, "run", p, "--out", tmp_path / "o", "--no-progress")
     assert code == 3, (stdout, err)
     runs = pd.read_parquet(tmp_path / "o" / "runs.parquet").set_index("sweep.controller.swing_height")
     reason = runs.loc[0.02, "reason"]
     assert reason.startswith("nan:") and "'controller'" in reason and f"'{var}'" in reason and "t = " in reason, \
         reason
-    ev = pd.read_parquet(tmp_path / "o" / "events.parquet") if (tmp_path / "o" / "events.parquet").exists() \
-        else pd.DataFrame()
-    ev = ev[ev["run_id"] == runs.loc[0.02, "run_id"]] if len(ev) else ev
-    assert not len(ev) or ev[["delta_13", "phase_1", "phase_3"]].notna().all().all()  # no NaN event recorded
+    t_fail = float(re.search(r"t = ([0-9.]+)", reason).group(1))
+    assert NAN_AT_S <= t_fail < NAN_AT_S + 0.01  # the first step with a NaN output ends the run
+    ev = pd.read_parquet(tmp_path / "o" / "events.parquet")
+    failed = ev[ev["run_id"] == runs.loc[0.02, "run_id"]]
+    # the failing run keeps the landings recorded before the NaN, each finite, none from the NaN on
+    assert len(failed) >= 2 and (failed["t"] < t_fail).all()
+    assert np.isfinite(failed[["delta_13", "phase_1", "phase_3", "t"]].to_numpy(dtype=float)).all()
+    assert (ev["run_id"] == runs.loc[0.015, "run_id"]).sum() >= len(failed)  # the healthy run lands on
 
 
 def test_pythonfmu_bad_parameter_reason_is_the_fmus_message(tmp_path, capsys):

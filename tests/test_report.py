@@ -139,11 +139,19 @@ def test_stability_against_the_papers_ranges():
 
 
 def test_every_paper_quantity_has_a_target_and_a_row():
-    assert [q.label for q in paper.QUANTITIES] == [q for q, _ in paper.REFERENCE]
+    # each quantity's key names the target of its own statement: the numbers the paper states are the
+    # target's (a mismatched pairing of labels and keys in paper.QUANTITIES fails here)
+    assert sorted(q.key for q in paper.QUANTITIES) == sorted(paper.TARGETS)
     for q in paper.QUANTITIES:
-        assert q.key in paper.TARGETS
+        value = q.target[0]
+        stated = [float(x) for x in re.findall(r"\d+(?:\.\d+)?", q.paper)]
+        if stated:
+            assert stated == (list(value) if isinstance(value, tuple) else [value]), q
+        else:  # "barely changes": the target bounds the change, from 0
+            assert q.key == "pace_f_change" and value == 0.0, q
     rows = sc.score(data())
-    assert [r.quantity for r in rows] == [q for q, _ in paper.REFERENCE]
+    assert [(r.quantity, r.paper) for r in rows] == paper.REFERENCE
+    assert [r.key for r in rows] == [q.key for q in paper.QUANTITIES]
     assert {r.verdict for r in rows} == {paper.NOT_MEASURED}
 
 
@@ -246,7 +254,7 @@ def test_index_lists_a_broken_study_folder_and_reports_the_others(trot, tmp_path
     shutil.copytree(trot, root / "trot")
     (root / "broken").mkdir()
     (root / "broken" / "manifest.json").write_text("{ not json")
-    assert main(["report", str(root)]) == 0
+    assert main(["report", str(root)]) == 3  # written, but without one folder: the exit code of a partial report
     index = (root / "index.html").read_text()
     err = capsys.readouterr().err
     assert "broken" in err and "no report" in err
