@@ -55,6 +55,89 @@ def test_package_imports_follow_the_dependency_rule_and_have_no_cycle():
     assert 'type = "body_exudyn:BodyUnit"' in (ROOT / "quadruped" / "system.toml").read_text()
 
 
+def project_modules() -> dict[str, Path]:
+    """Every module of the packages by dotted name (a package by its own name, for its __init__.py)."""
+    out = {}
+    for pkg in PACKAGES:
+        for f in (ROOT / pkg).rglob("*.py"):
+            parts = list(f.relative_to(ROOT).with_suffix("").parts)
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = f
+    return out
+
+
+def module_imports(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """module -> the project modules it imports, anywhere in its code (function-local imports too).
+    ``from P import N`` is an import of module P.N when N is one, else of P; importing P.N does not
+    count as importing its parent package P (Python runs P's __init__ first, but P is no dependency)."""
+    graph = {m: set() for m in modules}
+    for m, f in modules.items():
+        package = m.split(".") if f.name == "__init__.py" else m.split(".")[:-1]
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = ".".join(package[:len(package) - node.level + 1] + [node.module or ""]) if node.level \
+                    else node.module or ""
+                base = base.strip(".")
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            for t in targets:
+                while t and t not in modules:  # e.g. `import cosim.unit` names the module cosim.unit
+                    t = t.rpartition(".")[0]
+                if t and t != m:
+                    graph[m].add(t)
+    return graph
+
+
+def strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components of more than one module (the import cycles)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_through_others():
+    """No import cycle between modules, counting every import in a module's code (function-local ones
+    too): each module can be read, tested and changed with only the ones below it in mind."""
+    modules = project_modules()
+    graph = module_imports(modules)
+    assert len(modules) > 60 and sum(map(len, graph.values())) > 150  # the graph is the project's
+    assert "quadruped.study.load" in graph["quadruped.identify.evaluations"]  # relative imports resolved
+    assert "cosim.errors" in graph["cosim.fmu_cache"]
+    assert strongly_connected(graph) == []
+    # the check finds a cycle where there is one, however long, and only that
+    assert strongly_connected({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
 #: what the core must not name in its code (its comments and docstrings may, to explain)
 APPLICATION_NAMES = ("quadruped", "exudyn", "body_exudyn", "controllers")
 
