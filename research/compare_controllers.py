@@ -21,8 +21,9 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
+
+from quadruped.analysis import circ_diff, circ_mean
 
 TWO_PI = 2 * math.pi
 CONTROLLERS = ("PhaseResetCPG", "KuramotoCPG", "PyOpenLoopGait")
@@ -63,17 +64,6 @@ def study_toml(fmu: Path | str, f: float, delta0: float, duration: float = 6.0, 
                         extra=ex, f=float(f), delta0=float(delta0))
 
 
-def circ_mean(x) -> float:
-    """Circular mean in [0, 2pi) (phase differences wrap, Eq. 5)."""
-    x = np.asarray(x, float)
-    return float(np.mod(np.angle(np.mean(np.exp(1j * x))), TWO_PI)) if len(x) else float("nan")
-
-
-def circ_dist(a: float, b: float) -> float:
-    """|a - b| on the circle, in [0, pi]."""
-    return abs((a - b + math.pi) % TWO_PI - math.pi)
-
-
 def summarize(events: pd.DataFrame, runs: pd.DataFrame, last_s: float = 2.0) -> dict:
     """Delta_13 at limb-1 landings: first value, circular mean and spread over the last *last_s* seconds."""
     row = runs.iloc[0]
@@ -84,8 +74,8 @@ def summarize(events: pd.DataFrame, runs: pd.DataFrame, last_s: float = 2.0) -> 
     ev = events[events["limb"] == 1]
     t_end = float(row["sim_time_s"])
     tail = ev[ev["t"] >= t_end - last_s]
-    end = circ_mean(tail["delta_13"])
-    spread = max((circ_dist(x, end) for x in tail["delta_13"]), default=math.nan)
+    end = circ_mean(tail["delta_13"]) if len(tail) else math.nan  # phase differences wrap (Eq. 5)
+    spread = max((abs(float(circ_diff(x, end))) for x in tail["delta_13"]), default=math.nan)
     return out | {"delta13_first": float(ev["delta_13"].iloc[0]) if len(ev) else math.nan,
                   "delta13_end": end, "delta13_spread": spread}
 

@@ -20,16 +20,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cosim.results import read_manifest
 from quadruped.analysis import gait_summary
 from quadruped.paper import WALK_TROT_BAND
 
-SKIP_S = 8.0  # the study's [analysis] skip_s: judge the last 7 s
 
-
-def support_pattern(ts: pd.DataFrame) -> dict[str, float]:
+def support_pattern(ts: pd.DataFrame, skip_s: float) -> dict[str, float]:
     """Shares of time with 2, 3 and 4 feet down, the ipsilateral (1 & 3) and diagonal (1 & 4) double
-    stance, and the mean vertical force a stance foot carries, after SKIP_S."""
-    ts = ts[ts["t"] >= SKIP_S]
+    stance, and the mean vertical force a stance foot carries, after ``skip_s``."""
+    ts = ts[ts["t"] >= skip_s]
     c = ts[[f"body.contact_{i}" for i in range(1, 5)]].to_numpy(bool)
     n = c.sum(axis=1)
     f = ts[[f"body.grf_{i}_z" for i in range(1, 5)]].to_numpy()
@@ -41,7 +40,11 @@ def support_pattern(ts: pd.DataFrame) -> dict[str, float]:
 
 
 def table(out: Path) -> pd.DataFrame:
+    """One row per run: its T_sw, β, period and start, the settled Δ13 (the study's settling rule, its
+    [analysis] skip_s, n_strides and tol_rad) and the support pattern."""
     runs = pd.read_parquet(out / "runs.parquet")
+    a = read_manifest(out).get("analysis", {})
+    skip_s, n_strides, tol = float(a.get("skip_s", 8.0)), int(a.get("n_strides", 10)), float(a.get("tol_rad", 0.05))
     rows = []
     for _, r in runs.iterrows():
         T_sw, T_st = float(r["controller.T_sw"]), float(r["controller.T_st"])
@@ -50,10 +53,10 @@ def table(out: Path) -> pd.DataFrame:
         part = out / "parts" / r["run_id"]
         if r["status"] == "ok":
             ev = pd.read_parquet(part / "events.parquet")
-            g = gait_summary(ev, n_strides=10, tol=0.05, skip_s=SKIP_S).iloc[0]
+            g = gait_summary(ev, n_strides=n_strides, tol=tol, skip_s=skip_s).iloc[0]
             row.update({"delta_13": g["delta_13"], "spread": g["spread"], "gait": g["gait"],
                         "duty_measured": g["duty_factor"]})
-            row.update(support_pattern(pd.read_parquet(part / "timeseries.parquet")))
+            row.update(support_pattern(pd.read_parquet(part / "timeseries.parquet"), skip_s))
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["start", "T_sw", "beta"]).reset_index(drop=True)
 

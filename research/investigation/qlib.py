@@ -1,29 +1,33 @@
 """Instruments for issue 7: closed-loop runs, clamp-and-release return maps, per-landing diagnostics.
 
-Runs against the installed package. The investigation was made with the body defaults of its day
-(INVESTIGATION_BASE below, pinned here so that every job of jobs.txt reproduces), before the
-calibrated defaults of docs/calibration.md were adopted. Everything is deterministic.
+Runs against the installed package (public APIs only: cosim.run.execute on a RunConfig of the
+default quadruped system, manipulators for the clamps and ramps). The investigation was made with
+the body defaults of its day (INVESTIGATION_BASE below, pinned here so that every job of jobs.txt
+reproduces), before the calibrated defaults of docs/calibration.md were adopted. Everything is
+deterministic. Importing this module runs nothing.
+
+Outputs go to data/, figures/ and logs/ under this folder, or under $INVESTIGATION_OUT when set
+(the smoke test, tests/test_research.py, writes there).
 """
 from __future__ import annotations
 
 import json
 import math
-import sys
+import os
 import time
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
+
+from cosim.config import ObserverSpec, Record, RunConfig, ScheduleEvent, UnitSpec
+from cosim.master import Manipulator
+from cosim.run import execute
+from quadruped.analysis import circ_diff as cdiff
+from quadruped.paper import initial_phases
+from quadruped.study import default_system
+
 HERE = Path(__file__).resolve().parent
-
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from cosim.config import ObserverSpec, Record, RunConfig, ScheduleEvent, UnitSpec  # noqa: E402
-from cosim.master import Manipulator  # noqa: E402
-from cosim.run import execute  # noqa: E402
-from quadruped.paper import initial_phases  # noqa: E402
-from quadruped.study import default_system  # noqa: E402
-
 TWO_PI = 2 * math.pi
 #: the body defaults when the investigation ran: stiff legs and the free-free kappa0 (kappa0 x c is
 #: emulated with f -> f sqrt(c), zeta0 -> zeta0 sqrt(c), Eq. 8). Job specs override them.
@@ -41,12 +45,32 @@ TS_NAMES = (["body.x_1", "body.x_3", "body.euler_1", "body.euler_2", "body.theta
             + [f"controller.tip_ref_{i}_z" for i in range(1, 5)])
 
 
+def out_dir() -> Path:
+    """Where data/, figures/ and logs/ are: this folder, or $INVESTIGATION_OUT."""
+    return Path(os.environ.get("INVESTIGATION_OUT") or HERE)
+
+
+def data_dir() -> Path:
+    """data/ (made on first use)."""
+    d = out_dir() / "data"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def data(name: str) -> Path:
+    """data/NAME."""
+    return data_dir() / name
+
+
+def figure(name: str) -> Path:
+    """figures/NAME (the folder made on first use)."""
+    d = out_dir() / "figures"
+    d.mkdir(parents=True, exist_ok=True)
+    return d / name
+
+
 def wrap(x):
     return np.mod(x, TWO_PI)
-
-
-def cdiff(a, b):
-    return (np.asarray(a) - np.asarray(b) + math.pi) % TWO_PI - math.pi
 
 
 def clamp_values(x: float, K: float) -> dict:

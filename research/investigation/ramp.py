@@ -1,10 +1,21 @@
-"""f-ramp (paper Fig. 5 protocol): clamp Δ13 at a start value through the stride ramp, release,
-then change f linearly and record Δ13 at every RH touchdown.
+"""f-ramp (paper Fig. 5 protocol) or β-ramp (Fig. 6): clamp Δ13 at a start value through the stride
+ramp, release at t_release, hold t_hold, change f (or β) linearly over t_ramp, hold t_end_hold, and
+record Δ13 at every RH touchdown.
+
 usage: python ramp.py NAME '{"body": {...}, "k0scale": c, "f0": 2.0, "f1": 3.2, "delta0": 3.1,
-        "t_hold": 10, "t_ramp": 60, "t_end_hold": 10}'     -> data/ramp_NAME.csv / .json"""
-import json, math, sys
-sys.path.insert(0, __import__("os").path.dirname(__file__) or ".")
-from qlib import *
+        "t_release": 5, "t_hold": 10, "t_ramp": 60, "t_end_hold": 10}'      -> data/ramp_NAME.csv / .json
+       python ramp.py NAME '{"body": {...}, "k0scale": c, "f": 2.6, "b0": 0.745, "b1": 0.756, ...}'   (β)
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from cosim.master import Manipulator
+from qlib import ClampRelease, data, save, simulate_obs
 from quadruped.paper import stance_duration_values
 
 
@@ -44,9 +55,9 @@ class BetaRamp(Manipulator):
         view.set_parameters("controller", stance_duration_values(b, self.T_sw))
 
 
-def main_beta(name, spec):
+def run_beta(name, spec):
     c = spec.get("k0scale", 1.0)
-    t_rel = 5.0
+    t_rel = spec.get("t_release", 5.0)
     t0 = t_rel + spec.get("t_hold", 10.0)
     t1 = t0 + spec.get("t_ramp", 60.0)
     dur = t1 + spec.get("t_end_hold", 10.0)
@@ -57,8 +68,8 @@ def main_beta(name, spec):
                                             ts_names=None)
     e3 = ev[ev.limb == 3].copy()
     e3["beta"] = [br.b_now(t) for t in e3.t]
-    e3[["t", "beta", "delta_13", "landing_phase_error", "theta_w", "euler_1", "euler_2"]].to_csv(HERE / f"data/ramp_{name}.csv", index=False)
-    save({"name": name, "spec": spec, "status": st, "reason": reason, "wall": wall}, HERE / f"data/ramp_{name}.json")
+    e3[["t", "beta", "delta_13", "landing_phase_error", "theta_w", "euler_1", "euler_2"]].to_csv(data(f"ramp_{name}.csv"), index=False)
+    save({"name": name, "spec": spec, "status": st, "reason": reason, "wall": wall}, data(f"ramp_{name}.json"))
     print(name, st, reason[:100])
     e = e3[e3.t > t_rel]
     for a in np.linspace(spec["b0"], spec["b1"], 12):
@@ -67,12 +78,12 @@ def main_beta(name, spec):
             print(f"  beta={a:.4f}: Δ13 mean {s_.delta_13.mean():.3f} (min {s_.delta_13.min():.2f}, max {s_.delta_13.max():.2f}, n={len(s_)})")
 
 
-def main(name, spec):
+def run(name, spec):
     if "b0" in spec:
-        return main_beta(name, spec)
+        return run_beta(name, spec)
     c = spec.get("k0scale", 1.0)
     f0, f1 = spec["f0"], spec["f1"]
-    t_rel = 5.0
+    t_rel = spec.get("t_release", 5.0)
     t0 = t_rel + spec.get("t_hold", 10.0)
     t1 = t0 + spec.get("t_ramp", 60.0)
     dur = t1 + spec.get("t_end_hold", 10.0)
@@ -83,8 +94,8 @@ def main(name, spec):
                                             ts_names=None)
     e3 = ev[ev.limb == 3].copy()
     e3["f"] = [fr.f_now(t) for t in e3.t]
-    e3[["t", "f", "delta_13", "landing_phase_error", "theta_w", "euler_1", "euler_2"]].to_csv(HERE / f"data/ramp_{name}.csv", index=False)
-    save({"name": name, "spec": spec, "status": st, "reason": reason, "wall": wall}, HERE / f"data/ramp_{name}.json")
+    e3[["t", "f", "delta_13", "landing_phase_error", "theta_w", "euler_1", "euler_2"]].to_csv(data(f"ramp_{name}.csv"), index=False)
+    save({"name": name, "spec": spec, "status": st, "reason": reason, "wall": wall}, data(f"ramp_{name}.json"))
     print(name, st, reason[:100])
     e = e3[e3.t > t_rel]
     for a in np.arange(f0, f1 + 1e-9 if f1 > f0 else f1 - 1e-9, 0.1 if f1 > f0 else -0.1):
@@ -93,5 +104,13 @@ def main(name, spec):
             print(f"  f={a:.1f}: Δ13 mean {s.delta_13.mean():.3f} (min {s.delta_13.min():.2f}, max {s.delta_13.max():.2f}, n={len(s)})")
 
 
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__.strip().split("usage: ")[1].splitlines()[0], file=sys.stderr)
+        return 2
+    run(argv[0], json.loads(argv[1]))
+    return 0
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], json.loads(sys.argv[2]))
+    raise SystemExit(main(sys.argv[1:]))

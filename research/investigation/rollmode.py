@@ -6,13 +6,18 @@
     body then stands on the other two; we measure how fast the unsupported side falls:
     time until a raised tip touches the ground, and twist/roll at that instant.
     diagonal (trot-like: LF+RH raised) and lateral (pace-like: LF+LH raised).
-usage: python rollmode.py NAME '{"body": {...}}'   -> data/roll_NAME.json
+usage: python rollmode.py NAME '{"body": {...}, "k0scale": c, "fs": [2.0, 2.6, 3.2]}'   -> data/roll_NAME.json
 """
-import json, math, sys
-sys.path.insert(0, __import__("os").path.dirname(__file__) or ".")
+from __future__ import annotations
+
+import json
+import math
+import sys
+
 import numpy as np
-from qlib import HERE, save
+
 from body_exudyn import BodyUnit
+from qlib import INVESTIGATION_BASE, data, save
 
 H = 1e-4
 NAMES = [f"theta_ref_{i}_{j}" for i in (1, 2, 3, 4) for j in (1, 2)]
@@ -79,8 +84,8 @@ def free_response(r):
     return out
 
 
-def main(name, spec):
-    from qlib import INVESTIGATION_BASE
+def measure(name, spec):
+    """The job: both tests at each f of ``spec["fs"]``, into data/roll_NAME.json."""
     body = {**INVESTIGATION_BASE, **spec.get("body", {})}
     res = {"name": name, "spec": spec}
     c = spec.get("k0scale", 1.0)   # kappa0 -> c kappa0 == f -> f sqrt(c), zeta0 -> zeta0 sqrt(c) (Eq. 8)
@@ -94,11 +99,19 @@ def main(name, spec):
             res[f"{lab}_f{f}"] = {"touch": touched,
                                   "theta_w_50ms": float(r[k, 1]), "roll_50ms": float(r[k, 2]),
                                   "theta_w_100ms": float(r[np.searchsorted(r[:, 0], 0.3), 1])}
-    save(res, HERE / f"data/roll_{name}.json")
+    save(res, data(f"roll_{name}.json"))
     for k, v in res.items():
         if k not in ("name", "spec"):
             print(k, json.dumps(v, default=float)[:300])
 
 
+def main(argv: list[str]) -> int:
+    if not argv:
+        print(__doc__.strip().split("usage: ")[1].splitlines()[0], file=sys.stderr)
+        return 2
+    measure(argv[0], json.loads(argv[1]) if len(argv) > 1 else {})
+    return 0
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], json.loads(sys.argv[2]) if len(sys.argv) > 2 else {})
+    raise SystemExit(main(sys.argv[1:]))
