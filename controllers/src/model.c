@@ -5,7 +5,7 @@
  * landing (Eq. 7). Pattern formation (Sec. II B 2, Fig. 3): swing curve PEP -> AEP, late
  * descent below the stance line, straight stance line LP -> PEP, 2-link inverse kinematics.
  *
- * cpg_component/twin.py implements the same arithmetic in the same order; keep them in step.
+ * controllers/twin.py implements the same arithmetic in the same order; keep them in step.
  *
  * The same code is KuramotoCPG when the framework sets par.reset_enabled = 0 and par.all_pairs = 1
  * (from its generated config.h): g2 = 0 (no resetting; a touchdown still switches the leg from swing
