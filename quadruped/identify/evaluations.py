@@ -18,13 +18,13 @@ from cosim.results import ResultStore
 from .. import metrics as M
 from ..provenance import PACKAGES
 from ..study.load import Study, expand
-from ..study.registry import KINDS
+from ..study.registry import kinds
 
 
 def sub_study(study, params: dict[str, Any], frag: dict, name: str):
     """The study of one protocol fragment: the parent's units, parameters and analysis, the fragment's
     kind and tables, ``params`` fixed."""
-    kind_tables = {k.table for k in KINDS.values() if k.table}
+    kind_tables = {k.table for k in kinds().values() if k.table}
     d = copy.deepcopy({k: v for k, v in study.data.items() if k not in kind_tables | {"initial"}})
     d["study"] = {**d["study"], **frag["study"], "name": name}
     for key in ("ramp", "return_map", "initial"):

@@ -1,5 +1,5 @@
 """The identification kinds as study kinds: ``sensitivity`` and ``calibrate``, registered in
-quadruped.study.registry.KINDS (quadruped/kinds.py imports this module). A study of either kind
+quadruped.study.registry.KINDS (registry.MODULES names this module). A study of either kind
 expands into its evaluations' runs: every sample's (sensitivity), or the probe parameter set's
 (calibrate, whose trials are planned as they are asked)."""
 from __future__ import annotations

@@ -21,11 +21,11 @@ from ..paper import initial_phases
 from .errors import StudyError
 from .kinds.draft import DEFAULT_TIMESERIES, VIRTUAL
 from .load import BODY_STABLE_STEP_S, MAX_RUN_DURATION_S, Study, deep_merge, expand, load_study, study_with_runs
-from .registry import KINDS, Kind
+from .registry import KINDS, Kind, kinds
 from .schema import parse_study
 from .system import SYSTEM_FILE, SystemDef, UnitDef, base_system, default_system, quadruped_connections, resolve_system
 
 __all__ = ["BODY_STABLE_STEP_S", "DEFAULT_TIMESERIES", "KINDS", "Kind", "MAX_RUN_DURATION_S", "SYSTEM_FILE", "Study",
            "StudyError", "SystemDef", "UnitDef", "VIRTUAL", "base_system", "deep_merge", "default_system", "expand",
-           "initial_phases", "load_study", "parse_study", "quadruped_connections", "resolve_system",
+           "initial_phases", "kinds", "load_study", "parse_study", "quadruped_connections", "resolve_system",
            "study_with_runs"]

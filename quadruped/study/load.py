@@ -17,7 +17,7 @@ from cosim.config import RunConfig
 
 from ..paper import TWO_PI
 from .errors import StudyError
-from .registry import KINDS
+from .registry import kinds
 from .schema import NUM, parse_study, whole_steps
 from .system import SystemDef, resolve_system, unit_names
 
@@ -34,7 +34,7 @@ def deep_merge(a: dict, b: dict, depth: int = 0, table: str = "") -> dict:
     """``a`` with ``b`` laid over it, table by table (b wins); a key that a kind's table replaces whole
     (its axes, its parameter box: Kind.replaced_whole) is replaced, not merged. How a ``[quick]``
     variant and a setting (cosim reproduce --setting) change a study."""
-    whole_keys = {k.table: k.replaced_whole for k in KINDS.values() if k.table}
+    whole_keys = {k.table: k.replaced_whole for k in kinds().values() if k.table}
     out = copy.deepcopy(a)
     for k, v in b.items():
         whole = depth == 1 and k in whole_keys.get(table, ())
@@ -47,9 +47,10 @@ def deep_merge(a: dict, b: dict, depth: int = 0, table: str = "") -> dict:
 
 def _check_study_table(p: Path, data: dict) -> None:
     s = data["study"]
-    if s.get("kind", "single") not in KINDS:
-        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(KINDS)}")
-    if "duration_s" not in s and KINDS[s.get("kind", "single")].needs_duration:
+    known = kinds()
+    if s.get("kind", "single") not in known:
+        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(known)}")
+    if "duration_s" not in s and known[s.get("kind", "single")].needs_duration:
         raise StudyError(p, "study.duration_s", "missing")
     h = s.get("step_size_s", 1e-4)
     if not h > 0:
@@ -92,7 +93,7 @@ def _warnings(data: dict) -> list[str]:
     ini = data.get("initial", {})
     if "delta_13" in ini:
         deltas.append(("initial.delta_13", ini["delta_13"]))
-    for kind in KINDS.values():  # the initial Δ13 of every kind's table the study has
+    for kind in kinds().values():  # the initial Δ13 of every kind's table the study has
         deltas += kind.initial_deltas(data)
     for fld, v in deltas:
         if isinstance(v, NUM) and not 0 <= v < TWO_PI:
@@ -170,7 +171,7 @@ def _check_durations(p: Path, runs: list[RunConfig], allow_long: bool) -> None:
     for r in runs:
         t = r.duration_s
         if t > MAX_RUN_DURATION_S and not allow_long:
-            kind = KINDS.get(str(r.meta.get("kind")))
+            kind = kinds().get(str(r.meta.get("kind")))
             raise StudyError(p, "study.duration_s" if kind is not None and kind.needs_duration else
                              str(r.meta.get("kind")), f"run {r.index} lasts {t:g} s of simulated time, more than the "
                                                       f"maximum of {MAX_RUN_DURATION_S:g} s; give --allow-long if "
@@ -186,7 +187,7 @@ def _check_durations(p: Path, runs: list[RunConfig], allow_long: bool) -> None:
 def expand(study: Study) -> list[RunConfig]:
     """Step 3: the study's independent runs, in a fixed order (the order of the file's lists), by the
     kind registered under its name."""
-    return KINDS[study.kind].configs(study)
+    return kinds()[study.kind].configs(study)
 
 
 def study_with_runs(study: Study, runs: list[RunConfig]) -> Study:

@@ -1,16 +1,24 @@
-"""The study kinds, by name: ``KINDS`` maps ``[study] kind`` to the :class:`Kind` that expands it.
+"""The study kinds, by name: :func:`kinds` maps ``[study] kind`` to the :class:`Kind` that expands it.
 
 Loading a study (quadruped.study.load) looks its kind up here and imports no kind: each kind's
-module registers itself (:func:`register`) — the five of quadruped.study.kinds and the two of
-quadruped.identify.kinds — and quadruped/kinds.py imports them all, once, when the application is
-imported. A new kind is one module and its line in quadruped/kinds.py.
+module registers itself (:func:`register`) when imported, and the registry imports the modules
+named in :data:`MODULES` (as units and observers are named by import path) the first time the
+kinds are asked for. A new kind is one module and its line in MODULES. The kinds' modules are not
+imported with the application, only when a study is loaded: the identification kinds bring SALib,
+optuna and the batch machinery with them.
 """
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 from cosim.config import RunConfig
+
+#: the modules that define the study kinds, in the order the kinds are listed (in error messages,
+#: in the documentation): importing one registers its kinds
+MODULES = ("quadruped.study.kinds.single", "quadruped.study.kinds.grid", "quadruped.study.kinds.ramp",
+           "quadruped.study.kinds.return_map", "quadruped.study.kinds.nested", "quadruped.identify.kinds")
 
 
 class Kind(ABC):
@@ -36,7 +44,7 @@ class Kind(ABC):
         return []
 
 
-#: every registered kind, by name, in the order of registration
+#: every registered kind, by name, as registered
 KINDS: dict[str, Kind] = {}
 
 
@@ -47,3 +55,15 @@ def register(kind: Kind) -> Kind:
                          f"{type(kind).__name__})")
     KINDS[kind.name] = kind
     return kind
+
+
+def kinds() -> dict[str, Kind]:
+    """Every kind by name, in the order of MODULES (a kind registered from elsewhere last), with every
+    module of MODULES imported first."""
+    for m in MODULES:
+        importlib.import_module(m)  # once per process: a module imported before is looked up
+
+    def rank(k: Kind) -> int:
+        mod = type(k).__module__
+        return MODULES.index(mod) if mod in MODULES else len(MODULES)
+    return {k.name: k for k in sorted(KINDS.values(), key=rank)}

@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import StudyError
-from .registry import KINDS
+from .registry import kinds
 from .system import unit_names
 
 NUM = (int, float)
@@ -28,8 +28,8 @@ CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joint
 
 
 def tables() -> dict[str, dict[str, type | tuple]]:
-    """Every table a study may have and its keys: the study's own, then each kind's (in KINDS' order)."""
-    return {**STUDY_TABLES, **{k.table: k.schema for k in KINDS.values() if k.table}}
+    """Every table a study may have and its keys: the study's own, then each kind's (in the kinds' order)."""
+    return {**STUDY_TABLES, **{k.table: k.schema for k in kinds().values() if k.table}}
 
 
 def _type_name(want) -> str:

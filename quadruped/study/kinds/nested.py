@@ -4,7 +4,7 @@ the body changes (Fig. 8). The inner kinds are the registered kinds that can be 
 from __future__ import annotations
 
 from ..errors import StudyError
-from ..registry import KINDS, register
+from ..registry import kinds, register
 from . import draft as D
 
 
@@ -36,9 +36,10 @@ class NestedKind(D.DraftKind):
 
     @staticmethod
     def inner_kind(study, inner: str) -> D.NestableKind:
-        kind = KINDS.get(inner)
+        known = kinds()
+        kind = known.get(inner)
         if not isinstance(kind, D.NestableKind):
-            can = " or ".join(f"'{k}'" for k, v in KINDS.items() if isinstance(v, D.NestableKind))
+            can = " or ".join(f"'{k}'" for k, v in known.items() if isinstance(v, D.NestableKind))
             raise StudyError(study.path, "nested.inner", f"must be {can}, got {inner!r}")
         return kind
 
