@@ -3,8 +3,10 @@ third unit inserted by a study file alone, the return map through the contract's
 from __future__ import annotations
 
 import ast
+import io
 import math
 import shutil
+import tokenize
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +54,125 @@ def test_package_imports_follow_the_dependency_rule_and_have_no_cycle():
             del left[p]
     # the body is named by the default system file, not imported by the application's code paths
     assert 'type = "body_exudyn:BodyUnit"' in (ROOT / "quadruped" / "system.toml").read_text()
+
+
+def project_modules() -> dict[str, Path]:
+    """Every module of the packages by dotted name (a package by its own name, for its __init__.py)."""
+    out = {}
+    for pkg in PACKAGES:
+        for f in (ROOT / pkg).rglob("*.py"):
+            parts = list(f.relative_to(ROOT).with_suffix("").parts)
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = f
+    return out
+
+
+def module_imports(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """module -> the project modules it imports, anywhere in its code (function-local imports too).
+    ``from P import N`` is an import of module P.N when N is one, else of P; importing P.N does not
+    count as importing its parent package P (Python runs P's __init__ first, but P is no dependency)."""
+    graph = {m: set() for m in modules}
+    for m, f in modules.items():
+        package = m.split(".") if f.name == "__init__.py" else m.split(".")[:-1]
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = ".".join(package[:len(package) - node.level + 1] + [node.module or ""]) if node.level \
+                    else node.module or ""
+                base = base.strip(".")
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            for t in targets:
+                while t and t not in modules:  # e.g. `import cosim.unit` names the module cosim.unit
+                    t = t.rpartition(".")[0]
+                if t and t != m:
+                    graph[m].add(t)
+    return graph
+
+
+def strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components of more than one module (the import cycles)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_through_others():
+    """No import cycle between modules, counting every import in a module's code (function-local ones
+    too): each module can be read, tested and changed with only the ones below it in mind."""
+    modules = project_modules()
+    graph = module_imports(modules)
+    assert len(modules) > 60 and sum(map(len, graph.values())) > 150  # the graph is the project's
+    assert "quadruped.study.load" in graph["quadruped.identify.evaluations"]  # relative imports resolved
+    assert "cosim.errors" in graph["cosim.fmu_cache"]
+    assert strongly_connected(graph) == []
+    # the check finds a cycle where there is one, however long, and only that
+    assert strongly_connected({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+#: what the core must not name in its code (its comments and docstrings may, to explain)
+APPLICATION_NAMES = ("quadruped", "exudyn", "body_exudyn", "controllers")
+
+
+def code_tokens(path: Path) -> list[tuple[int, str]]:
+    """(line, text) of every name and string literal of a module's code: comments and docstrings left out."""
+    src = path.read_text()
+    docs = set()
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
+                docs.add((first.lineno, first.col_offset))
+    return [(t.start[0], t.string) for t in tokenize.generate_tokens(io.StringIO(src).readline)
+            if t.type in (tokenize.NAME, tokenize.STRING) and t.start not in docs]
+
+
+def application_names(path: Path) -> list[str]:
+    return [f"{path.name}:{line}: {text[:60]}" for line, text in code_tokens(path)
+            if any(n in text.lower() for n in APPLICATION_NAMES)]
+
+
+def test_the_core_names_no_application_in_its_code(tmp_path):
+    """The core takes what it records of an application (package names, versions) from the caller:
+    none of the application's names appears in cosim/'s code."""
+    found = [hit for f in sorted((ROOT / "cosim").rglob("*.py")) for hit in application_names(f)]
+    assert not found, found
+    # the scan tells code from prose: a name in a string or an identifier is found, one in a comment or
+    # a docstring is not
+    probe = tmp_path / "probe.py"
+    probe.write_text('"""The quadruped\'s core."""\n# exudyn\ndef f():\n    """controllers"""\n'
+                     '    return "exudyn", quadruped_x\n')
+    assert application_names(probe) == ["probe.py:5: \"exudyn\"", "probe.py:5: quadruped_x"]
 
 
 @pytest.fixture(scope="module")
