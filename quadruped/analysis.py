@@ -40,17 +40,23 @@ class Convergence:
     value: float      # circular mean of the last n strides, rad
     spread: float     # max circular deviation from that mean over the last n strides, rad
     strides: int
+    drift: float = float("nan")   # least-squares trend of the last n strides, rad per stride
 
 
 def convergence(delta13: pd.Series | np.ndarray, n_strides: int = 10, tol: float = 0.05) -> Convergence:
-    """Converged when the last ``n_strides`` values all lie within ``tol`` rad of their circular mean."""
+    """Converged when the last ``n_strides`` values all lie within ``tol`` rad of their circular mean
+    and their trend moves them by less than ``tol``/2 over the window: a slow drift (near the walk
+    branch 0.003-0.009 rad a stride, issue 23) is not an attractor reached, however small its spread."""
     x = np.asarray(delta13, dtype=float)
     if len(x) < n_strides:
         return Convergence(False, float("nan"), float("nan"), len(x))
     tail = x[-n_strides:]
     m = circ_mean(tail)
-    spread = float(np.abs(circ_diff(tail, m)).max())
-    return Convergence(spread < tol, m, spread, len(x))
+    dev = circ_diff(tail, m)
+    spread = float(np.abs(dev).max())
+    k = np.arange(n_strides, dtype=float)
+    drift = float(np.polyfit(k, dev, 1)[0]) if n_strides > 1 else 0.0
+    return Convergence(spread < tol and abs(drift) * n_strides < tol / 2, m, spread, len(x), drift)
 
 
 def gait_label(delta13: float, windows: dict[str, tuple[float, float]] | None = None) -> str:
@@ -136,8 +142,8 @@ def gait_summary(events: pd.DataFrame, n_strides: int = 10, tol: float = 0.05, s
             gait = ASYMMETRIC
         else:
             gait = gait_label(c.value, windows)
-        rows.append({"run_id": rid, "delta_13": c.value, "spread": c.spread, "converged": c.converged,
-                     "gait": gait, "landings_limb3": len(d),
+        rows.append({"run_id": rid, "delta_13": c.value, "spread": c.spread, "drift_per_stride": c.drift,
+                     "converged": c.converged, "gait": gait, "landings_limb3": len(d),
                      "delta_12": d12, "delta_34": d34, "antiphase": bool(symmetric),
                      **{f"duty_factor_{i}": duty[i] for i in (1, 2, 3, 4)},
                      "roll_deg": float(np.mean(roll)), "roll_min_deg": float(np.min(roll)),

@@ -17,7 +17,7 @@ from cosim.errors import ResultsError
 
 from . import figures
 from . import html as H
-from .paper import NOT_MEASURED, OUTSIDE, WITHIN
+from .paper import NOT_MEASURED, OUTSIDE, UNSETTLED, WITHIN
 
 
 def _figures_html(figs: list[figures.Figure], folder: Path) -> list[str]:
@@ -155,13 +155,18 @@ def calibration_tables(out_dir: Path) -> dict[str, pd.DataFrame]:
     return {"calibration": pd.read_parquet(out_dir / "calibration.parquet")}
 
 
-def target_rows(info: dict, best: pd.Series) -> pd.DataFrame:
+def target_rows(info: dict, best: pd.Series, prefix: str = "") -> pd.DataFrame:
+    """The targets wanted against measured for one trial; ``prefix`` "exudyn." reads its re-scoring on
+    the Exudyn body (a search on the twin)."""
     rows = []
     targets = info["calibration"]["targets"]
     order = [n for n in info["calibration"].get("target_order", []) if n in targets] or list(targets)
     for name, t in ((n, targets[n]) for n in order):  # the study's order (the JSON file sorts its keys)
-        m = best.get(f"metric.{name}", math.nan)
+        m = best.get(f"{prefix}metric.{name}", math.nan)
         m = float(m) if m is not None else math.nan
+        settled = best.get(f"{prefix}settled.{name}", True)
+        settled = True if settled is None or settled != settled else bool(settled)
+        spread = best.get(f"{prefix}spread.{name}", math.nan)
         if not math.isfinite(m):
             e, verdict = math.nan, NOT_MEASURED
         else:
@@ -169,9 +174,10 @@ def target_rows(info: dict, best: pd.Series) -> pd.DataFrame:
             if name in info.get("angles", []):
                 d = (d + math.pi) % (2 * math.pi) - math.pi
             e = max(-10.0, min(10.0, d / t["tol"]))
-            verdict = WITHIN if abs(e) <= 1 else OUTSIDE
+            verdict = UNSETTLED if not settled else (WITHIN if abs(e) <= 1 else OUTSIDE)
         rows.append({"target": name, "wanted": t["value"], "tolerance": t["tol"], "weight": t["weight"],
-                     "measured": m, "error / tol": e, "verdict": verdict})
+                     "measured": m, "spread": spread, "settled": settled, "error / tol": e, "verdict": verdict,
+                     "note": best.get(f"{prefix}note.{name}", "") or ""})
     return pd.DataFrame(rows)
 
 
@@ -217,11 +223,18 @@ def calibration_html(out_dir: Path, folder: Path) -> str:
     ok = table[table["state"] == "COMPLETE"]
     if not len(ok):
         raise ResultsError(f"{out_dir}: no completed trial yet")
-    best = ok.loc[ok["score"].idxmin()]
+    from .identify.calibrate import EXUDYN, best_trial
+    best = best_trial(table)   # by its Exudyn score after a search on the twin
+    rescored = f"{EXUDYN}score" in table and table[f"{EXUDYN}score"].notna().any()
     tdir = folder / "tables"
     tdir.mkdir(parents=True, exist_ok=True)
     table.to_csv(tdir / "calibration.csv", index=False)
-    targets = target_rows(info, best)
+    targets = target_rows(info, best, EXUDYN if rescored else "")
+    if rescored:  # both bodies side by side: the twin the search ran on, the Exudyn body of record
+        twin = target_rows(info, best)
+        targets.insert(targets.columns.get_loc("measured"), "measured (twin)", twin["measured"])
+        targets.insert(targets.columns.get_loc("verdict"), "verdict (twin)", twin["verdict"])
+        targets = targets.rename(columns={"measured": "measured (Exudyn)", "verdict": "verdict (Exudyn)"})
     targets.to_csv(tdir / "targets.csv", index=False)
     bounds = info["calibration"].get("bounds", {})
     params = pd.DataFrame([{"parameter": c[len("param."):], "best": best[c],
@@ -231,11 +244,18 @@ def calibration_html(out_dir: Path, folder: Path) -> str:
     c = info["calibration"]
     meta = [("study file", info.get("study_file", "")), ("sampler", c["sampler"]),
             ("trials", f"{len(ok)} complete of {c['trials']} (batches of {c['batch']}, seed {c['seed']})"),
-            ("best", f"trial {int(best['trial'])}: score D = {best['score']:.3f}"
-                     + (" (every target met on average)" if best["score"] <= 1 else "")),
+            ("search body", c.get("search_body", "exudyn") + (f"; the {c.get('rescore_best')} best trials re-scored on "
+                                                                "the Exudyn body, the best chosen by that score"
+                                                                if rescored else "")),
+            ("best", (f"trial {int(best['trial'])}: score D = {best[EXUDYN + 'score']:.3f} on the Exudyn body, "
+                      f"{best['score']:.3f} on the twin" if rescored else
+                      f"trial {int(best['trial'])}: score D = {best['score']:.3f}")
+                     + (" (every target met on average)" if (best[EXUDYN + "score"] if rescored else best["score"]) <= 1
+                        else "")),
             ("cost", f"{c.get('simulated_s_per_evaluation', float('nan')):.0f} s simulated per evaluation"),
             ("score", "D = sqrt(Σ w_i e_i² / Σ w_i), e_i = (measured − wanted)/tol (circular for Δ13); "
-                      "e_i = 10 when a target cannot be measured, |e_i| capped at 10")]
+                      "e_i = 10 when a target cannot be measured, |e_i| at least 3 when it did not settle (never a "
+                      "hit), |e_i| capped at 10; the paper's phenomena weigh 3")]
     dl = H.definition_list(meta)
     snippet = (out_dir / "best.toml").read_text() if (out_dir / "best.toml").is_file() else ""
     parts = [f"<section class='card' id='calibration-card'><h1>{html.escape(info['study'])}: calibration</h1>"
@@ -262,11 +282,14 @@ def calibration_markdown(out_dir: Path, folder: Path) -> str:
     info = json.loads((out_dir / "calibration.json").read_text())
     table = calibration_tables(out_dir)["calibration"]
     ok = table[table["state"] == "COMPLETE"]
-    best = ok.loc[ok["score"].idxmin()]
-    lines = [f"# {info['study']}: calibration", "", f"Best trial {int(best['trial'])}: score D = "
-             f"{best['score']:.3f} ({len(ok)} trials).", "", "| target | wanted | tol | measured | verdict |",
-             "|---|---|---|---|---|"]
-    for _, r in target_rows(info, best).iterrows():
+    from .identify.calibrate import EXUDYN, best_trial
+    best = best_trial(table)
+    rescored = f"{EXUDYN}score" in table and table[f"{EXUDYN}score"].notna().any()
+    d = (f"score D = {best[EXUDYN + 'score']:.3f} on the Exudyn body ({best['score']:.3f} on the twin)" if rescored
+         else f"score D = {best['score']:.3f}")
+    lines = [f"# {info['study']}: calibration", "", f"Best trial {int(best['trial'])}: {d} ({len(ok)} trials).", "",
+             "| target | wanted | tol | measured | verdict |", "|---|---|---|---|---|"]
+    for _, r in target_rows(info, best, EXUDYN if rescored else "").iterrows():
         lines.append(f"| {r['target']} | {r['wanted']:g} | {r['tolerance']:g} | {r['measured']:.4g} | "
                      f"{r['verdict']} |")
     lines += ["", "```toml", (out_dir / "best.toml").read_text().strip(), "```", ""]

@@ -18,6 +18,8 @@ from cosim.unit import StepFailed
 from .paper import TWO_PI, phi_aep
 
 LIMBS = (1, 2, 3, 4)
+#: how often a run that stops when settled checks its Δ13 (steps: 0.1 s at h = 0.1 ms)
+SETTLE_CHECK_STEPS = 1000
 CONTACTS = [f"contact_{i}" for i in LIMBS]
 PHASES = [f"phase_{i}" for i in LIMBS]
 COUNTERS = [f"landings_{i}" for i in LIMBS]
@@ -88,7 +90,7 @@ def wrap_2pi(x):
     return np.mod(x, TWO_PI)
 
 
-class LandingRecorder(Observer):
+class LandingRecorder(Stopper):
     """One row per landing (the table ``events``), checked after every macro step.
 
     A landing is the controller's own event when it publishes landing counters (``landings_1..4``,
@@ -110,6 +112,12 @@ class LandingRecorder(Observer):
     current value of every swept quantity (the run's annotations) and the ``constant`` values of
     the run's fixed sweep coordinates.
 
+    ``stop_when_settled`` ({n_strides, tol_rad, after_s, min_s}) ends the run, as a success, once Δ13 at the
+    right hindlimb's landings has settled by the analysis rule (quadruped.analysis.convergence: the
+    last n_strides landings after ``after_s`` within tol_rad of their circular mean), checked every
+    0.1 s and not before ``min_s``: a run that lasts until its attractor is reached (``[study]
+    until_settled``, ``settle_min_s``), its duration the cap.
+
     ``contacts`` names the four signals the controller's ``contact_i`` inputs receive ('unit.var';
     default the body's ``contact_i``): with a unit in between (a sensor delay), touchdowns and
     lift-offs are those of the signal the controller is sent.
@@ -117,8 +125,10 @@ class LandingRecorder(Observer):
 
     def __init__(self, body: str = "body", controller: str = "controller", min_off_s: float = 0.02,
                  diagnostics: Sequence[str] = DIAGNOSTICS, constant: Mapping[str, float] | None = None,
-                 contacts: Sequence[str] | None = None):
+                 contacts: Sequence[str] | None = None, stop_when_settled: Mapping[str, float] | None = None):
         self.body, self.controller = body, controller
+        self.stop_rule = dict(stop_when_settled) if stop_when_settled else None
+        self.period = SETTLE_CHECK_STEPS if self.stop_rule else 0
         self.min_off_s = float(min_off_s)
         self.diagnostics = list(diagnostics)
         self.constant = dict(constant or {})
@@ -238,6 +248,24 @@ class LandingRecorder(Observer):
             row.update(sweep)
             self.rows.append(row)
             self._last_land[i] = n
+
+    def check(self, view: RunView) -> StopRun | None:
+        """With ``stop_when_settled``: a StopRun (a success) once Δ13 at RH landings has settled."""
+        rule = self.stop_rule
+        if rule is None:
+            return None
+        n, tol, after = int(rule["n_strides"]), float(rule["tol_rad"]), float(rule.get("after_s", 0.0))
+        if view.time < float(rule.get("min_s", 0.0)) - 1e-9:
+            return None
+        d = [r["delta_13"] for r in self.rows if r["limb"] == 3 and r["t"] >= after]
+        if len(d) < n:
+            return None
+        from .analysis import convergence
+        c = convergence(d, n, tol)
+        if not c.converged:
+            return None
+        return StopRun(f"settled: Δ13 = {c.value:.4f} rad (spread {c.spread:.4f}) over the last {n} right-hindlimb "
+                       f"landings at t = {view.time:.3f} s", RunStatus.OK)
 
     def tables(self) -> dict:
         import pandas as pd

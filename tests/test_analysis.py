@@ -112,3 +112,13 @@ def test_a_settled_lopsided_state_is_no_gait():
     assert s["delta_12"] == pytest.approx(math.pi) and s["roll_deg"] == pytest.approx(9.4)
     sym = analysis.gait_summary(synthetic_events([0.25] * 14, period=0.4, beta=0.72)).iloc[0]
     assert sym["gait"] == "pace" and sym["antiphase"]
+
+
+def test_a_slow_drift_has_not_settled():
+    """Issue 23: near the walk branch Δ13 drifts 0.003-0.009 rad a stride; within 0.05 of its mean over
+    10 strides at 0.004 a stride, it is still no attractor reached."""
+    drifting = 2.8 + 0.004 * np.arange(30)
+    c = analysis.convergence(drifting, n_strides=10, tol=0.05)
+    assert c.spread < 0.05 and not c.converged and c.drift == pytest.approx(0.004)
+    flat = 2.8 + 0.01 * np.sin(np.arange(30) * 2.1)
+    assert analysis.convergence(flat, 10, 0.05).converged

@@ -19,7 +19,8 @@ from cosim.results import ResultStore, check_out_dir, write_json, write_parquet
 
 from .. import metrics as M
 from .. import parameters as P
-from .evaluations import Evaluations, cached, evaluation_cost_s, evaluations_batch, metric_values, plan_evaluations
+from .evaluations import (NOTE, SETTLED, SPREAD, Evaluations, cached, evaluation_cost_s, evaluations_batch,
+                          metric_values, plan_evaluations, search_study)
 from .space import IdentifyError, Space, parse_space, probe_params
 from .targets import ANGLE_KINDS, Target, parse_targets, score
 
@@ -32,6 +33,9 @@ class CalibrationPlan:
     trials: int
     batch: int
     seed: int
+    search_body: str = "exudyn"
+    #: with search_body = "numba": how many of the best trials are re-scored on the Exudyn body
+    rescore_best: int = 0
 
 
 def calibration_plan(study) -> CalibrationPlan:
@@ -49,7 +53,13 @@ def calibration_plan(study) -> CalibrationPlan:
     trials, batch, seed = int(t.get("trials", 40)), int(t.get("batch", 2)), int(t.get("seed", 1))
     if trials < 1 or batch < 1:
         raise IdentifyError("calibrate", "trials and batch must be >= 1")
-    return CalibrationPlan(space, targets, sampler, trials, batch, seed)
+    search_study(study, "calibrate")  # checks search_body
+    body = t.get("search_body", "exudyn")
+    rescore = int(t.get("rescore_best", 5 if body != "exudyn" else 0))
+    if rescore < 0 or (body == "exudyn" and rescore):
+        raise IdentifyError("calibrate.rescore_best", "must be >= 0, and only with search_body = \"numba\" (the best "
+                                                      "trials of a search on the twin re-scored on Exudyn)")
+    return CalibrationPlan(space, targets, sampler, trials, batch, seed, body, min(rescore, trials))
 
 
 def probe_evaluations(study) -> Evaluations:
@@ -57,7 +67,8 @@ def probe_evaluations(study) -> Evaluations:
     what identifies the folder (computed once per study)."""
     def make():
         plan = calibration_plan(study)
-        return plan_evaluations(study, [probe_params(plan.space)], [t.spec for t in plan.targets])
+        return plan_evaluations(search_study(study, "calibrate"), [probe_params(plan.space)],
+                                [t.spec for t in plan.targets])
     return cached(study, "evaluations", make)
 
 
@@ -128,7 +139,7 @@ def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force
                                f"use another --out, or --force to set them aside and start over")
     dest = out_dir / "superseded" / time.strftime("%Y%m%dT%H%M%S")
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("calibration.json", "optuna.journal", "evaluations", "calibration.parquet", "best.toml",
+    for name in ("calibration.json", "optuna.journal", "evaluations", "calibration.parquet", "best.toml", RESCORE_FILE,
                  "manifest.json", "parts"):
         if (out_dir / name).exists():
             shutil.move(str(out_dir / name), str(dest / name))
@@ -162,11 +173,13 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                                     "targets": {t.spec.name: {"value": t.value, "tol": t.tol, "weight": t.weight}
                                                 for t in plan.targets},
                                     "target_order": [t.spec.name for t in plan.targets],
+                                    "search_body": plan.search_body, "rescore_best": plan.rescore_best,
                                     "simulated_s_per_evaluation": evaluation_cost_s([t.spec for t in
                                                                                      plan.targets])}},
                    out_dir / "calibration.json")
         ostudy = open_calibration(out_dir, study.name, plan)
         specs = [t.spec for t in plan.targets]
+        searched = search_study(study, "calibrate")
         State = optuna.trial.TrialState
         while True:
             trials = ostudy.get_trials(deepcopy=False)
@@ -182,21 +195,62 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                 ostudy.sampler = _sampler(plan, k)
                 asked = [ostudy.ask() for _ in range(min(plan.batch, plan.trials - len(done)))]
                 numbers, params = [t.number for t in asked], [_suggest(t, plan.space) for t in asked]
-            ev = plan_evaluations(study, params, specs)
+            ev = plan_evaluations(searched, params, specs)
             stream.write(f"calibration: batch {k}, trials {numbers[0]}-{numbers[-1]} of {plan.trials} "
-                         f"({len(ev.configs)} runs)\n")
+                         f"({len(ev.configs)} runs{', on the twin' if plan.search_body != 'exudyn' else ''})\n")
             bdir = out_dir / "evaluations" / f"batch-{k:03d}"
             run_batch(evaluations_batch(study, ev, f"{study.name}-batch-{k:03d}", about), bdir, stream=stream,
                       force=force, **kw)
             values = metric_values(ev, ResultStore(bdir), specs)
             for num, (_, row) in zip(numbers, values.iterrows()):
                 measured = {t.spec.name: float(row[t.spec.name]) for t in plan.targets}
-                _record(ostudy, num, {**{f"metric.{n}": v for n, v in measured.items()}, "batch": k})
-                ostudy.tell(num, score(plan.targets, measured))
-        table = calibration_table(ostudy, plan)
+                settled = {t.spec.name: bool(row[t.spec.name + SETTLED]) for t in plan.targets}
+                _record(ostudy, num, {**{f"metric.{n}": v for n, v in measured.items()},
+                                      **{f"settled.{n}": v for n, v in settled.items()},
+                                      **{f"spread.{t.spec.name}": float(row[t.spec.name + SPREAD]) for t in plan.targets},
+                                      **{f"note.{t.spec.name}": str(row[t.spec.name + NOTE]) for t in plan.targets},
+                                      "batch": k})
+                ostudy.tell(num, score(plan.targets, measured, settled))
+        if plan.rescore_best:
+            write_parquet(_rescore(study, plan, ostudy, out_dir, about, stream, force, kw), out_dir / RESCORE_FILE)
+        table = calibration_table(ostudy, plan, out_dir)
         write_parquet(table, out_dir / "calibration.parquet")
         write_best(table, plan, out_dir / "best.toml")
     return table
+
+
+#: the columns of a trial re-scored on the Exudyn body (exudyn.score, exudyn.metric.NAME, ...), kept in
+#: RESCORE_FILE beside the journal (optuna does not change a finished trial)
+EXUDYN = "exudyn."
+RESCORE_FILE = "rescore-exudyn.parquet"
+
+
+def _rescore(study, plan: CalibrationPlan, ostudy, out_dir: Path, about: dict, stream, force: bool,
+             kw: dict) -> pd.DataFrame:
+    """Multi-fidelity: the ``rescore_best`` best trials of a search on the twin, evaluated again on the
+    Exudyn body (the body of record) in evaluations/rescore-exudyn/ (resumable): one row per trial with
+    its Exudyn score and metrics."""
+    import optuna
+    done = [t for t in ostudy.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+    best = sorted(done, key=lambda t: (t.value, t.number))[:plan.rescore_best]
+    specs = [t.spec for t in plan.targets]
+    ev = plan_evaluations(study, [dict(t.params) for t in best], specs)
+    stream.write(f"calibration: re-scoring the {len(best)} best trials ({', '.join(str(t.number) for t in best)}) "
+                 f"on the Exudyn body ({len(ev.configs)} runs)\n")
+    rdir = out_dir / "evaluations" / "rescore-exudyn"
+    run_batch(evaluations_batch(study, ev, f"{study.name}-rescore-exudyn", about), rdir, stream=stream, force=force,
+              **kw)
+    values = metric_values(ev, ResultStore(rdir), specs)
+    rows = []
+    for t, (_, row) in zip(best, values.iterrows()):
+        measured = {tg.spec.name: float(row[tg.spec.name]) for tg in plan.targets}
+        settled = {tg.spec.name: bool(row[tg.spec.name + SETTLED]) for tg in plan.targets}
+        rows.append({"trial": t.number, f"{EXUDYN}score": score(plan.targets, measured, settled),
+                     **{f"{EXUDYN}metric.{n}": v for n, v in measured.items()},
+                     **{f"{EXUDYN}settled.{n}": v for n, v in settled.items()},
+                     **{f"{EXUDYN}spread.{tg.spec.name}": float(row[tg.spec.name + SPREAD]) for tg in plan.targets},
+                     **{f"{EXUDYN}note.{tg.spec.name}": str(row[tg.spec.name + NOTE]) for tg in plan.targets}})
+    return pd.DataFrame(rows)
 
 
 def _record(ostudy, number: int, attrs: dict) -> None:
@@ -237,21 +291,28 @@ def calibration_status(out_dir: Path) -> dict:
     return out
 
 
-def calibration_table(ostudy, plan: CalibrationPlan) -> pd.DataFrame:
+def calibration_table(ostudy, plan: CalibrationPlan, out_dir: Path | None = None) -> pd.DataFrame:
     rows = []
     for t in ostudy.get_trials(deepcopy=False):
         rec = {"trial": t.number, "state": t.state.name, "score": t.value if t.value is not None else math.nan,
                "batch": t.user_attrs.get("batch")}
         rec.update({f"param.{k}": v for k, v in t.params.items()})
-        rec.update({k: v for k, v in t.user_attrs.items() if k.startswith("metric.")})
+        rec.update({k: v for k, v in t.user_attrs.items() if k.startswith(("metric.", "settled.", "spread.", "note."))})
         rows.append(rec)
     df = pd.DataFrame(rows).sort_values("trial").reset_index(drop=True)
+    if out_dir is not None and (Path(out_dir) / RESCORE_FILE).is_file():
+        df = df.merge(pd.read_parquet(Path(out_dir) / RESCORE_FILE), on="trial", how="left")
     df["best_so_far"] = df["score"].cummin()
     return df
 
 
 def best_trial(table: pd.DataFrame) -> pd.Series:
+    """The best complete trial: by its Exudyn score where trials were re-scored on Exudyn (a search on
+    the twin), else by its score."""
     ok = table[table["state"] == "COMPLETE"]
+    col = f"{EXUDYN}score"
+    if col in ok and ok[col].notna().any():
+        return ok.loc[ok[col].idxmin()]
     return ok.loc[ok["score"].idxmin()]
 
 
@@ -276,7 +337,10 @@ def write_best(table: pd.DataFrame, plan: CalibrationPlan, path: Path) -> Path:
     import tomli_w
     best = best_trial(table)
     snippet = {u: {"parameters": v} for u, v in parameter_snippet(best_parameters(table, plan)).items()}
-    head = (f"# The best trial ({int(best['trial'])}) of the calibration: score D = {best['score']:.3f} "
-            f"(D <= 1: the targets are met on average). Paste into a study file.\n")
+    ex = best.get(f"{EXUDYN}score")
+    on = (f"score D = {ex:.3f} on the Exudyn body ({best['score']:.3f} on the twin the search ran on)"
+          if ex is not None and ex == ex else f"score D = {best['score']:.3f}")
+    head = (f"# The best trial ({int(best['trial'])}) of the calibration: {on} (D <= 1: the targets are met on "
+            f"average). Paste into a study file.\n")
     path.write_text(head + tomli_w.dumps(snippet))
     return path

@@ -21,6 +21,35 @@ from ..study.load import Study, expand
 from ..study.registry import kinds
 
 
+#: The bodies a search may run on (``search_body`` of [sensitivity] and [calibrate]): the body of
+#: record (Exudyn, every number of docs/reproduction.md) and its compiled twin (body_numba: the same
+#: model to round-off per step, about 5x cheaper in a real run; docs/body.md).
+SEARCH_BODIES = {"exudyn": "body_exudyn:BodyUnit", "numba": "body_numba:BodyUnit"}
+
+
+def search_study(study, table: str):
+    """The study whose runs a search evaluates: the study itself, or with ``[TABLE] search_body =
+    "numba"`` a copy with its Exudyn body replaced by the compiled twin (multi-fidelity: the search on
+    the twin, the best re-scored on Exudyn)."""
+    from .space import IdentifyError
+    which = study.data.get(table, {}).get("search_body", "exudyn")
+    if which not in SEARCH_BODIES:
+        raise IdentifyError(f"{table}.search_body", f"must be one of {', '.join(SEARCH_BODIES)}, got {which!r}")
+    if which == "exudyn":
+        return study
+    body = study.system.units.get("body")
+    if body is None or body.type != SEARCH_BODIES["exudyn"]:
+        got = "none" if body is None else (body.type or f"the FMU {body.fmu_ref}")
+        raise IdentifyError(f"{table}.search_body", f"\"{which}\" replaces the Exudyn body "
+                                                    f"({SEARCH_BODIES['exudyn']}); this study's body is {got}")
+    twin = copy.copy(study)
+    twin.system = copy.deepcopy(study.system)
+    twin.system.units["body"].type = SEARCH_BODIES[which]
+    twin.__dict__.pop("_identify_cache", None)
+    twin._runs = None
+    return twin
+
+
 def sub_study(study, params: dict[str, Any], frag: dict, name: str):
     """The study of one protocol fragment: the parent's units, parameters and analysis, the fragment's
     kind and tables, ``params`` fixed."""
@@ -30,6 +59,8 @@ def sub_study(study, params: dict[str, Any], frag: dict, name: str):
     for key in ("ramp", "return_map", "initial"):
         if key in frag:
             d[key] = frag[key]
+    if "analysis" in frag:  # the protocol's own settling rule (an attractor's)
+        d["analysis"] = {**d.get("analysis", {}), **frag["analysis"]}
     rec = dict(frag.get("record", {}))
     if rec.pop("at_end", False):  # record the start and the last step only (a 'final' metric)
         h = float(d["study"].get("step_size_s", 1e-4))
@@ -95,8 +126,13 @@ def evaluations_batch(study, ev: Evaluations, name: str, about: dict) -> Batch:
                  packages=PACKAGES)
 
 
+#: the columns beside a metric's value in metric_values: NAME:spread, NAME:settled, NAME:note
+SPREAD, SETTLED, NOTE = ":spread", ":settled", ":note"
+
+
 def metric_values(ev: Evaluations, store: ResultStore, specs: list[M.MetricSpec]) -> pd.DataFrame:
-    """One row per parameter set: its parameters and each metric's value (NaN when not measurable)."""
+    """One row per parameter set: its parameters and each metric's value (NaN when not measurable), with
+    its uncertainty beside it (NAME:spread, NAME:settled, NAME:note; quadruped.metrics.MetricValue)."""
     runs = ev.planned()
     cache: dict[int, tuple] = {}
 
@@ -113,10 +149,11 @@ def metric_values(ev: Evaluations, store: ResultStore, specs: list[M.MetricSpec]
             pos = ev.index[key][spec.name]
             got = [load(i) for i in pos]
             if any(g[0] is None for g in got):
-                rec[spec.name] = math.nan
-                continue
-            rec[spec.name] = M.value_of(spec, [g[0] for g in got], [g[1] for g in got],
-                                        [runs[i].config for i in pos])
+                mv = M.MetricValue(math.nan, settled=False, note="not run")
+            else:
+                mv = M.measure(spec, [g[0] for g in got], [g[1] for g in got], [runs[i].config for i in pos])
+            rec[spec.name] = mv.value
+            rec[spec.name + SPREAD], rec[spec.name + SETTLED], rec[spec.name + NOTE] = mv.spread, mv.settled, mv.note
         rows.append(rec)
     return pd.DataFrame(rows)
 

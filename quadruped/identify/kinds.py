@@ -31,7 +31,7 @@ class SensitivityKind(IdentifyKind):
     name = "sensitivity"
     table = "sensitivity"
     schema = {"method": str, "trajectories": int, "levels": int, "seed": int, "parameters": dict,
-              "metrics": (dict, str)}
+              "metrics": (dict, str), "search_body": str}
     replaced_whole = ("parameters", "metrics")
 
     def evaluations(self, study) -> Evaluations:
@@ -42,7 +42,7 @@ class CalibrateKind(IdentifyKind):
     name = "calibrate"
     table = "calibrate"
     schema = {"sampler": str, "trials": int, "batch": int, "seed": int, "parameters": dict,
-              "targets": (dict, str)}
+              "targets": (dict, str), "search_body": str, "rescore_best": int}
     replaced_whole = ("parameters", "targets")
 
     def evaluations(self, study) -> Evaluations:

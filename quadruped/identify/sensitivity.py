@@ -16,7 +16,8 @@ from cosim.batch import Batch
 from cosim.results import ResultStore, write_json, write_parquet
 
 from .. import metrics as M
-from .evaluations import Evaluations, cached, evaluation_cost_s, evaluations_batch, metric_values, plan_evaluations
+from .evaluations import (SETTLED, Evaluations, cached, evaluation_cost_s, evaluations_batch, metric_values,
+                          plan_evaluations, search_study)
 from .space import IdentifyError, Space, parse_space
 from .targets import Target, parse_targets, target_error
 
@@ -73,7 +74,7 @@ def sensitivity_evaluations(study) -> Evaluations:
     """Every Morris/Sobol sample's evaluation (computed once per study)."""
     def make():
         plan = sensitivity_plan(study)
-        return plan_evaluations(study, sensitivity_param_sets(plan), plan.specs)
+        return plan_evaluations(search_study(study, "sensitivity"), sensitivity_param_sets(plan), plan.specs)
     return cached(study, "evaluations", make)
 
 
@@ -91,7 +92,9 @@ def analyse_sensitivity(plan: SensitivityPlan, values: pd.DataFrame) -> pd.DataF
             Y = np.where(np.isfinite(Y), Y, spec.options["missing"])
         outputs.append((spec.name, Y))
     for t in plan.targets:  # the distance to the target in tolerances, |e| (10 when not measurable)
-        outputs.append((f"{t.spec.name} |e|", np.array([abs(target_error(t, m)) for m in values[t.spec.name]])))
+        st = values[t.spec.name + SETTLED] if t.spec.name + SETTLED in values else [True] * len(values)
+        outputs.append((f"{t.spec.name} |e|", np.array([abs(target_error(t, m, bool(s)))
+                                                        for m, s in zip(values[t.spec.name], st)])))
     names = plan.space.names
     for out, Y in outputs:
         if plan.method == "morris":
@@ -136,7 +139,7 @@ def finish_sensitivity(study, out_dir: Path) -> pd.DataFrame:
     write_parquet(values, out_dir / "samples.parquet")
     table = analyse_sensitivity(plan, values)
     write_parquet(table, out_dir / "sensitivity.parquet")
-    write_json({"method": plan.method, "parameters": plan.space.names, "metrics": [s.name for s in plan.specs],
+    write_json({"search_body": study.data["sensitivity"].get("search_body", "exudyn"), "method": plan.method, "parameters": plan.space.names, "metrics": [s.name for s in plan.specs],
                 "trajectories": plan.trajectories, "levels": plan.levels, "seed": plan.seed,
                 "evaluations": len(values), "runs": len(sensitivity_evaluations(study).configs),
                 "simulated_s_per_evaluation": evaluation_cost_s(plan.specs)}, out_dir / "sensitivity.json")

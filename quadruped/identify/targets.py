@@ -13,6 +13,8 @@ from .space import IdentifyError
 
 #: e_i of a metric that could not be measured
 MISSING_ERROR = 10.0
+#: the least |e_i| of a value that did not settle: its own outcome, never a hit (issue 23)
+UNSETTLED_ERROR = 3.0
 #: metrics whose value is a Δ13 (rad): their distance to a target is circular
 ANGLE_KINDS = {"attractor", "fixed_points"}
 
@@ -60,15 +62,21 @@ def parse_targets(table: Any, where: str, required: bool) -> list[tuple[M.Metric
     return out
 
 
-def target_error(t: Target, m: float) -> float:
+def target_error(t: Target, m: float, settled: bool = True) -> float:
+    """e_i: the distance to the target in tolerances (circular for a Δ13), MISSING_ERROR where not
+    measurable, at least UNSETTLED_ERROR where the value did not settle, |e_i| capped at MISSING_ERROR."""
     if not math.isfinite(m):
         return MISSING_ERROR
     d = float(circ_diff(m, t.value)) if t.spec.kind in ANGLE_KINDS else m - t.value
     e = d / t.tol
+    if not settled and abs(e) < UNSETTLED_ERROR:
+        e = math.copysign(UNSETTLED_ERROR, e if e != 0 else 1.0)
     return max(-MISSING_ERROR, min(MISSING_ERROR, e))  # a wrong gait is no worse than an unmeasured one
 
 
-def score(targets: list[Target], measured: dict[str, float]) -> float:
-    """The weighted distance D of the module docstring."""
+def score(targets: list[Target], measured: dict[str, float], settled: dict[str, bool] | None = None) -> float:
+    """The weighted distance D of quadruped.identify's docstring (``settled``: each metric's, default all)."""
     w = sum(t.weight for t in targets)
-    return math.sqrt(sum(t.weight * target_error(t, measured[t.spec.name]) ** 2 for t in targets) / w)
+    st = settled or {}
+    return math.sqrt(sum(t.weight * target_error(t, measured[t.spec.name], bool(st.get(t.spec.name, True))) ** 2
+                         for t in targets) / w)

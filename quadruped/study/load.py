@@ -52,6 +52,9 @@ def _check_study_table(p: Path, data: dict) -> None:
         raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(known)}")
     if "duration_s" not in s and known[s.get("kind", "single")].needs_duration:
         raise StudyError(p, "study.duration_s", "missing")
+    if s.get("until_settled") and not known[s.get("kind", "single")].needs_duration:
+        raise StudyError(p, "study.until_settled", f"a {s.get('kind')} study's runs follow a schedule; only single "
+                                                   f"and grid runs can end when Δ13 has settled")
     h = s.get("step_size_s", 1e-4)
     if not h > 0:
         raise StudyError(p, "study.step_size_s", f"must be > 0, got {h!r}")

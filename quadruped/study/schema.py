@@ -19,9 +19,9 @@ UNIT_KEYS = {"type": str, "fmu": str, "parameters": dict, "contract": str}
 #: the tables every study may have, whatever its kind
 STUDY_TABLES: dict[str, dict[str, type | tuple]] = {
     "study": {"name": str, "kind": str, "duration_s": NUM, "step_size_s": NUM, "scheme": str, "description": str,
-              "order": list, "system": str},
+              "order": list, "system": str, "until_settled": bool, "settle_min_s": NUM},
     "initial": {"delta_13": NUM, "phi_1": NUM},
-    "record": {"timeseries": list, "every_steps": int, "min_off_s": NUM},
+    "record": {"timeseries": list, "every_steps": int, "min_off_s": NUM, "motion": bool, "motion_every_steps": int},
     "analysis": {"n_strides": int, "tol_rad": NUM, "skip_s": NUM, "bandwidth_rad": NUM},
 }
 CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joints": list}

@@ -175,6 +175,22 @@ def base_draft(study) -> Draft:
     return d
 
 
+#: The motion for the animation (quadruped.animation) is recorded by default for runs up to this long
+#: (s): every single run, ramp and return map of studies/ (the full Fig. 5 ramps last 119 s); an
+#: identification's evaluations never record it.
+MOTION_DEFAULT_MAX_S = 150.0
+MOTION_RECORDER = "quadruped.recorders:MotionRecorder"
+
+
+def records_motion(study, d: Draft) -> bool:
+    """[record] motion, or the default: on for runs of at most MOTION_DEFAULT_MAX_S."""
+    rec = study.data.get("record", {})
+    if "motion" in rec:
+        return bool(rec["motion"])
+    h = float(study.data["study"].get("step_size_s", 1e-4))
+    return d.steps * h <= MOTION_DEFAULT_MAX_S + 1e-9
+
+
 def observer_specs(study, d: Draft) -> tuple[ObserverSpec, ...]:
     rec = study.data.get("record", {})
     out = []
@@ -186,7 +202,14 @@ def observer_specs(study, d: Draft) -> tuple[ObserverSpec, ...]:
             opts.update(min_off_s=float(rec.get("min_off_s", 0.02)), constant=dict(d.sweep))
             if contacts != [f"body.contact_{i}" for i in range(1, 5)]:
                 opts["contacts"] = contacts
+            if study.data["study"].get("until_settled"):  # the duration is the cap (metrics' attractors)
+                a = study.analysis()
+                opts["stop_when_settled"] = {"n_strides": a["n_strides"], "tol_rad": a["tol_rad"],
+                                             "after_s": a["skip_s"],
+                                             "min_s": float(study.data["study"].get("settle_min_s", 0.0))}
         out.append(ObserverSpec(o["type"], opts))
+    if "body" in study.system.units and records_motion(study, d):
+        out.append(ObserverSpec(MOTION_RECORDER, {"every_steps": int(rec.get("motion_every_steps", 20))}))
     return tuple(out)
 
 
