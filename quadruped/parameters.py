@@ -78,6 +78,11 @@ def _kappa0(v):
 LATE_FOOT = {"vertical": 0, "closed-curve": 1, "hold": 2}
 LANDING_RULE = {"debounced": (0.005, 0.5), "any": (0.0, 0.0)}
 HIP_POSITION = {"ends": 0.0, "com": 1.0}
+LANDING_POSITION = {"commanded": 0, "measured": 1}
+
+
+def _landing_position(v):
+    return {"controller": {"landing_position": LANDING_POSITION[v]}}
 
 
 #: The paper's stride timing (Sec. III A 1): T_sw = 0.1 s, T_st = 0.3 s (β = 0.75).
@@ -137,6 +142,10 @@ COMPOSITES: dict[str, Composite] = {c.name: c for c in (
                                          "arm_fraction): debounced (5 ms off the ground and past the swing's apex, "
                                          "the default), any (any touchdown after one step in the air)",
               _landing_rule, tuple(LANDING_RULE)),
+    Composite("system.landing_position", "where the stance line starts (built-in CPGs' landing_position): "
+                                         "commanded (the commanded tip at the touchdown, the default), measured "
+                                         "(the tip from the body's joint angles, which system.toml connects)",
+              _landing_position, tuple(LANDING_POSITION)),
     Composite("body.hip_position", "where the hips sit fore-aft (body hip_x_mode): ends (the bodies' outer "
                                    "corners, the default), com (beside each half's COM)", _hip_position,
               tuple(HIP_POSITION)),

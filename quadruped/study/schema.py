@@ -24,7 +24,7 @@ STUDY_TABLES: dict[str, dict[str, type | tuple]] = {
     "record": {"timeseries": list, "every_steps": int, "min_off_s": NUM, "motion": bool, "motion_every_steps": int},
     "analysis": {"n_strides": int, "tol_rad": NUM, "skip_s": NUM, "bandwidth_rad": NUM},
 }
-CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joints": list}
+CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joints": list, "optional": bool}
 
 
 def tables() -> dict[str, dict[str, type | tuple]]:
@@ -47,7 +47,7 @@ def _check_keys(path: Path, where: str, table: dict, schema: dict) -> None:
 
 def _check_schema(path: Path, data: dict, prefix: str = "", units: set[str] | None = None) -> None:
     """Every table and key is known and has the right type; ``[quick.*]`` by the same schema."""
-    units = units if units is not None else unit_names(data)
+    units = units if units is not None else unit_names(data, path)
     for table, value in data.items():
         where = f"{prefix}{table}"
         if prefix == "" and table == "quick":

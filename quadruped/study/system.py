@@ -33,6 +33,9 @@ class SystemDef:
     connections: list[Connection]
     order: list[str]
     observers: list[dict]
+    #: connections made only where both ends exist (``optional = true`` in a system file): e.g. the
+    #: measured joint angles a controller may read for its landing position (docs/cpg.md)
+    optional: list[Connection] = field(default_factory=list)
 
 
 def expand_connection(c: dict) -> list[Connection]:
@@ -43,6 +46,36 @@ def expand_connection(c: dict) -> list[Connection]:
             fmt = {"i": i, "j": j}
             out.append(Connection(c["from"].format(**fmt), c["to"].format(**fmt), c.get("convert")))
     return out
+
+
+def _unit_variables(u: UnitDef) -> set[str] | None:
+    """The variable names of a resolved unit (an FMU's from its description, a Python unit's from an
+    instance), or None where they cannot be known here."""
+    try:
+        if u.fmu_path is not None:
+            from cosim.fmu_unit import read_fmu_description, variables_from_description
+            return set(variables_from_description(read_fmu_description(u.fmu_path)))
+        if u.type:
+            import importlib
+            mod, _, cls = u.type.partition(":")
+            return set(getattr(importlib.import_module(mod), cls)(u.name).variables)
+    except Exception:  # the unit's own error shows at validation, naming it
+        return None
+    return None
+
+
+def connect_optional(sysd: SystemDef) -> None:
+    """Add each optional connection whose two ends exist and whose input nothing else feeds."""
+    if not sysd.optional:
+        return
+    names = {n: _unit_variables(u) for n, u in sysd.units.items()}
+    fed = {c.dst for c in sysd.connections}
+    for c in sysd.optional:
+        su, sv = c.src.split(".", 1)
+        du, dv = c.dst.split(".", 1)
+        if c.dst not in fed and sv in (names.get(su) or ()) and dv in (names.get(du) or ()):
+            sysd.connections.append(c)
+    sysd.optional = []
 
 
 @lru_cache(maxsize=8)
@@ -60,8 +93,10 @@ def default_system(path: Path = SYSTEM_FILE) -> SystemDef:
     d = _system_data(str(path))
     units = {n: UnitDef(n, u.get("type", ""), u.get("fmu", ""), None, u.get("contract", ""))
              for n, u in d.get("units", {}).items()}
-    conns = [c for t in d.get("connections", []) for c in expand_connection(t)]
-    return SystemDef(units, conns, list(d.get("order", list(units))), [dict(o) for o in d.get("observers", [])])
+    conns = [c for t in d.get("connections", []) if not t.get("optional") for c in expand_connection(t)]
+    optional = [c for t in d.get("connections", []) if t.get("optional") for c in expand_connection(t)]
+    return SystemDef(units, conns, list(d.get("order", list(units))), [dict(o) for o in d.get("observers", [])],
+                     optional)
 
 
 def base_system(p: Path, data: dict) -> SystemDef:
@@ -81,12 +116,21 @@ def base_system(p: Path, data: dict) -> SystemDef:
         raise StudyError(p, "study.system", f"{f}: not a system file ({e})") from None
 
 
-def unit_names(data: dict) -> set[str]:
-    """The units a study's tables may name: the default system's (unless it starts from another) and
-    its own ``[units.*]``."""
+def unit_names(data: dict, path: Path | None = None) -> set[str]:
+    """The units a study's tables may name: its base system's (the default system's, or the units of
+    the system file it names, relative to the study file at ``path``) and its own ``[units.*]``."""
     which = data.get("study", {}).get("system", "default") if isinstance(data.get("study"), dict) else "default"
-    default = set(default_system().units) if which == "default" else set()
-    return default | set(data.get("units", {}))
+    if which == "default":
+        base = set(default_system().units)
+    elif which == "empty" or not isinstance(which, str):
+        base = set()
+    else:
+        f = Path(which) if Path(which).is_absolute() or path is None else Path(path).parent / which
+        try:
+            base = set(_system_data(str(f)).get("units", {})) if f.is_file() else set()
+        except (tomllib.TOMLDecodeError, OSError):
+            base = set()  # base_system names the file's problem
+    return base | set(data.get("units", {}))
 
 
 def resolve_fmu(p: Path, fld: str, ref: str) -> Path:
@@ -126,10 +170,13 @@ def resolve_system(p: Path, data: dict) -> SystemDef:
             u.fmu_path = resolve_fmu(p, fld, u.fmu_ref)
             if not u.fmu_path.is_file():
                 raise StudyError(p, fld, f"FMU file not found: {u.fmu_path}")
-    extra = [c for t in data.get("connections", []) for c in expand_connection(t)]
+    extra = [c for t in data.get("connections", []) if not t.get("optional") for c in expand_connection(t)]
+    sysd.optional += [c for t in data.get("connections", []) if t.get("optional") for c in expand_connection(t)]
     if extra:
         fed = {c.dst for c in extra}
         sysd.connections = [c for c in sysd.connections if c.dst not in fed] + extra
+        sysd.optional = [c for c in sysd.optional if c.dst not in fed]
+    connect_optional(sysd)
     added = [n for n in sysd.units if n not in base_units]
     order = data["study"].get("order")
     if order is not None:

@@ -213,10 +213,25 @@ def observer_specs(study, d: Draft) -> tuple[ObserverSpec, ...]:
     return tuple(out)
 
 
+def check_measured_angles(study, d: Draft) -> None:
+    """A controller told to take its landing position from the measured tip (landing_position = 1)
+    needs the body's joint angles on its inputs theta_i_j (system.toml connects them optionally)."""
+    if int(d.params.get("controller", {}).get("landing_position", 0) or 0) != 1:
+        return
+    fed = {c.dst for c in study.system.connections}
+    missing = [f"controller.theta_{i}_{j}" for i in (1, 2, 3, 4) for j in (1, 2)
+               if f"controller.theta_{i}_{j}" not in fed]
+    if missing:
+        raise StudyError(study.path, "controller.landing_position", f"1 (the measured tip) needs the body's joint angles "
+                                                                    f"on {', '.join(missing[:2])}, …: nothing feeds them "
+                                                                    f"(does the controller have these inputs?)")
+
+
 def run_config(study, index: int, d: Draft) -> RunConfig:
     s = study.data["study"]
     rec = study.data.get("record", {})
     sysd = study.system
+    check_measured_angles(study, d)
     units = tuple(UnitSpec(n, type=u.type, fmu=str(u.fmu_path) if u.fmu_path else "", parameters=d.params[n])
                   for n, u in sysd.units.items())
     meta = dict(d.meta)
