@@ -14,6 +14,26 @@ import pandas as pd
 TWO_PI = 2 * math.pi
 
 from .paper import GAIT_WINDOWS  # noqa: E402  (one definition: quadruped/paper.py)
+from .paper import DEFAULT_DELTA_13_READING, DELTA_13_READINGS, READING_TEXT  # noqa: E402,F401
+
+
+def with_reading(events: pd.DataFrame, reading: str = DEFAULT_DELTA_13_READING) -> pd.DataFrame:
+    """The events with ``delta_13``, ``delta_12`` and ``delta_34`` as ``reading`` reads them (the
+    columns every analysis uses); the after-reset values stay in ``delta_*_after_reset``. Events
+    recorded before the before-reset columns existed cannot be read before the reset: an error."""
+    if reading not in DELTA_13_READINGS:
+        raise ValueError(f"delta_13_reading = {reading!r}: must be one of {', '.join(DELTA_13_READINGS)}")
+    if reading == "after_reset" or not len(events):
+        return events
+    if "delta_13_before_reset" not in events:
+        raise ValueError("delta_13_reading = 'before_reset': these events have no delta_13_before_reset column "
+                         "(recorded by an older version); rerun the study")
+    ev = events.copy()
+    for k in ("delta_13", "delta_12", "delta_34"):
+        if f"{k}_before_reset" in ev:
+            ev[f"{k}_after_reset"] = ev[k]
+            ev[k] = ev[f"{k}_before_reset"]
+    return ev
 
 
 def circ_diff(a, b):

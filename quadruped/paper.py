@@ -115,3 +115,23 @@ def initial_phases(delta_13: float, phi_1: float = math.pi) -> dict[str, float]:
     p1 = phi_1 % TWO_PI
     p3 = (p1 - delta_13) % TWO_PI
     return {"phi0_1": p1, "phi0_2": (p1 - math.pi) % TWO_PI, "phi0_3": p3, "phi0_4": (p3 - math.pi) % TWO_PI}
+
+
+#: When Δ13 is read at a right-hindlimb touchdown ([analysis] delta_13_reading). The paper: Δ13 is
+#: "plotted at foot contact of the right hindlimb" (Fig. 5); at that instant Eq. (7) resets φ3 to its
+#: landing phase, so "at foot contact" has two readings:
+#:
+#: * ``after_reset`` (the default): φ1 − φ3 once φ3 has been reset. φ3 is then the same constant at
+#:   every RH landing, so Δ13 is a function of the other oscillators' state alone: the value at one
+#:   landing determines the next, which is what makes Fig. 7's return map P(Δ13) a one-dimensional
+#:   Poincaré map on the section "RH touches down". It is also the touchdown-timing measure of the gait
+#:   literature: with LF reset at its own landing, φ1 − φ3 after the reset is 2π times the RH landing's
+#:   lag behind the LF landing in units of the stride.
+#: * ``before_reset``: φ1 − φ3 an instant before the reset, which adds φ3's own lateness (the swing
+#:   being cut short or lengthened by the contact) to the measure. Recorded in every events table
+#:   (``delta_13_before_reset``) so that a study can be re-read this way without being rerun.
+DELTA_13_READINGS = ("after_reset", "before_reset")
+DEFAULT_DELTA_13_READING = "after_reset"
+#: what each reading is called in reports
+READING_TEXT = {"after_reset": "read at each RH touchdown after φ3's reset (Eq. 7)",
+                "before_reset": "read at each RH touchdown just before φ3's reset (Eq. 7)"}

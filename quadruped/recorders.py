@@ -257,7 +257,8 @@ class LandingRecorder(Stopper):
         n, tol, after = int(rule["n_strides"]), float(rule["tol_rad"]), float(rule.get("after_s", 0.0))
         if view.time < float(rule.get("min_s", 0.0)) - 1e-9:
             return None
-        d = [r["delta_13"] for r in self.rows if r["limb"] == 3 and r["t"] >= after]
+        col = "delta_13_before_reset" if rule.get("reading") == "before_reset" else "delta_13"
+        d = [r[col] for r in self.rows if r["limb"] == 3 and r["t"] >= after]
         if len(d) < n:
             return None
         from .analysis import convergence

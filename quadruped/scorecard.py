@@ -28,7 +28,7 @@ import pandas as pd
 from cosim.results import ResultStore
 
 from . import analysis, hysteresis
-from .paper import (FIG8, GAIT_DELTA_13, GAIT_WINDOWS, NOT_MEASURED, OUTSIDE, QUANTITIES, TARGETS, UNSETTLED,
+from .paper import (DEFAULT_DELTA_13_READING, FIG8, READING_TEXT, GAIT_DELTA_13, GAIT_WINDOWS, NOT_MEASURED, OUTSIDE, QUANTITIES, TARGETS, UNSETTLED,
                     WALK_TROT_BAND, WITHIN, Quantity, parameter_label)
 
 
@@ -79,6 +79,11 @@ class StudyData:
     @property
     def skip_s(self) -> float:
         return self.option("skip_s", 0.0)
+
+    @property
+    def delta_13_reading(self) -> str:
+        """When Δ13 is read at RH touchdowns (quadruped.paper.DELTA_13_READINGS)."""
+        return str(self.manifest.get("analysis", {}).get("delta_13_reading", DEFAULT_DELTA_13_READING))
 
     @property
     def sweep(self) -> str:
@@ -137,6 +142,9 @@ def load(out_dir: str | Path) -> StudyData:
     store = ResultStore(out_dir)
     runs, events = store.read("runs"), store.read("events")
     man = _manifest(out_dir)
+    # every analysis below reads delta_13: the reading the study asked for ([analysis] delta_13_reading)
+    events = analysis.with_reading(events, str(man.get("analysis", {}).get("delta_13_reading",
+                                                                          DEFAULT_DELTA_13_READING)))
     incomplete = store.incomplete(store.run_ids())
     d = StudyData(out_dir, man, runs, events, pd.DataFrame(), incomplete=incomplete)
     if len(events):
@@ -642,7 +650,8 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     study = {"name": d.name, "file": man.get("study_file", ""), "kind": d.kind, "variant": d.variant,
              "description": _description(man), "git commit": str(man.get("git_commit", "?")),
              "FMUs": "; ".join(fmus) or "none", "swept": parameter_label(d.sweep) if d.sweep else "",
-             "analysis": (f"a run has settled when its last {d.n_strides} RH landings after {d.skip_s:g} s lie "
+             "analysis": (f"Δ13 {READING_TEXT[d.delta_13_reading]} (delta_13_reading = \"{d.delta_13_reading}\"); "
+                          f"a run has settled when its last {d.n_strides} RH landings after {d.skip_s:g} s lie "
                           f"within {d.tol_rad:g} rad of their mean"
                           + (f"; a ramp level when its last {LEVEL_N_LAST} RH landings lie within {LEVEL_TOL:g} rad"
                              if d.has_levels else ""))}

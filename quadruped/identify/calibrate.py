@@ -201,7 +201,7 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
             bdir = out_dir / "evaluations" / f"batch-{k:03d}"
             run_batch(evaluations_batch(study, ev, f"{study.name}-batch-{k:03d}", about), bdir, stream=stream,
                       force=force, **kw)
-            values = metric_values(ev, ResultStore(bdir), specs)
+            values = metric_values(ev, ResultStore(bdir), specs, study.analysis()["delta_13_reading"])
             for num, (_, row) in zip(numbers, values.iterrows()):
                 measured = {t.spec.name: float(row[t.spec.name]) for t in plan.targets}
                 settled = {t.spec.name: bool(row[t.spec.name + SETTLED]) for t in plan.targets}
@@ -240,7 +240,7 @@ def _rescore(study, plan: CalibrationPlan, ostudy, out_dir: Path, about: dict, s
     rdir = out_dir / "evaluations" / "rescore-exudyn"
     run_batch(evaluations_batch(study, ev, f"{study.name}-rescore-exudyn", about), rdir, stream=stream, force=force,
               **kw)
-    values = metric_values(ev, ResultStore(rdir), specs)
+    values = metric_values(ev, ResultStore(rdir), specs, study.analysis()["delta_13_reading"])
     rows = []
     for t, (_, row) in zip(best, values.iterrows()):
         measured = {tg.spec.name: float(row[tg.spec.name]) for tg in plan.targets}

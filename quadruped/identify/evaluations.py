@@ -15,7 +15,9 @@ from cosim.batch import Batch, PlannedRun, plan_runs
 from cosim.identity import digest
 from cosim.results import ResultStore
 
+from .. import analysis
 from .. import metrics as M
+from ..paper import DEFAULT_DELTA_13_READING
 from ..provenance import PACKAGES
 from ..study.load import Study, expand
 from ..study.registry import kinds
@@ -130,17 +132,21 @@ def evaluations_batch(study, ev: Evaluations, name: str, about: dict) -> Batch:
 SPREAD, SETTLED, NOTE = ":spread", ":settled", ":note"
 
 
-def metric_values(ev: Evaluations, store: ResultStore, specs: list[M.MetricSpec]) -> pd.DataFrame:
+def metric_values(ev: Evaluations, store: ResultStore, specs: list[M.MetricSpec],
+                  reading: str = DEFAULT_DELTA_13_READING) -> pd.DataFrame:
     """One row per parameter set: its parameters and each metric's value (NaN when not measurable), with
-    its uncertainty beside it (NAME:spread, NAME:settled, NAME:note; quadruped.metrics.MetricValue)."""
+    its uncertainty beside it (NAME:spread, NAME:settled, NAME:note; quadruped.metrics.MetricValue).
+    Δ13 is read as ``reading`` says (the study's [analysis] delta_13_reading; quadruped.paper)."""
     runs = ev.planned()
     cache: dict[int, tuple] = {}
 
     def load(i):
         if i not in cache:
             row = store.run_row(runs[i].run_id)
-            cache[i] = (pd.Series(row) if row is not None else None,
-                        store.tables_of(runs[i].run_id) if row else {})
+            tables = store.tables_of(runs[i].run_id) if row else {}
+            if "events" in tables:
+                tables["events"] = analysis.with_reading(tables["events"], reading)
+            cache[i] = (pd.Series(row) if row is not None else None, tables)
         return cache[i]
     rows = []
     for key, params in zip(ev.keys, ev.params):

@@ -133,7 +133,8 @@ def finish_sensitivity(study, out_dir: Path) -> pd.DataFrame:
     """The analysis of a completed (or partly completed) sensitivity batch: samples.parquet (each
     sample's parameters and metrics) and sensitivity.parquet (μ*, σ, rank per metric)."""
     plan = sensitivity_plan(study)
-    values = metric_values(sensitivity_evaluations(study), ResultStore(out_dir), plan.specs)
+    values = metric_values(sensitivity_evaluations(study), ResultStore(out_dir), plan.specs,
+                           study.analysis()["delta_13_reading"])
     k = len(plan.space.names)
     values.insert(1, "trajectory", [i // (k + 1) if plan.method == "morris" else i for i in range(len(values))])
     write_parquet(values, out_dir / "samples.parquet")

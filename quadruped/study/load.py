@@ -15,7 +15,7 @@ from typing import Any
 
 from cosim.config import RunConfig
 
-from ..paper import TWO_PI
+from ..paper import DEFAULT_DELTA_13_READING, DELTA_13_READINGS, TWO_PI
 from .errors import StudyError
 from .registry import kinds
 from .schema import NUM, parse_study, whole_steps
@@ -82,6 +82,9 @@ def _check_study_table(p: Path, data: dict) -> None:
             raise StudyError(p, f"analysis.{key}", f"must be > 0, got {a[key]!r}")
     if "skip_s" in a and a["skip_s"] < 0:
         raise StudyError(p, "analysis.skip_s", f"must be >= 0, got {a['skip_s']!r}")
+    if "delta_13_reading" in a and a["delta_13_reading"] not in DELTA_13_READINGS:
+        raise StudyError(p, "analysis.delta_13_reading", f"must be one of {', '.join(DELTA_13_READINGS)}, "
+                                                         f"got {a['delta_13_reading']!r}")
 
 
 def _warnings(data: dict) -> list[str]:
@@ -137,11 +140,12 @@ class Study:
             self._runs = expand(self)
         return self._runs
 
-    def analysis(self) -> dict[str, float]:
+    def analysis(self) -> dict[str, float | str]:
         """The [analysis] options with their defaults (used by the report and analysis)."""
         a = self.data.get("analysis", {})
         return {"n_strides": int(a.get("n_strides", 10)), "tol_rad": float(a.get("tol_rad", 0.05)),
-                "skip_s": float(a.get("skip_s", 0.0)), "bandwidth_rad": float(a.get("bandwidth_rad", 0.15))}
+                "skip_s": float(a.get("skip_s", 0.0)), "bandwidth_rad": float(a.get("bandwidth_rad", 0.15)),
+                "delta_13_reading": str(a.get("delta_13_reading", DEFAULT_DELTA_13_READING))}
 
 
 def load_study(path: str | Path, quick: bool = False, allow_long: bool = False, text: str | None = None) -> Study:

@@ -22,7 +22,7 @@ STUDY_TABLES: dict[str, dict[str, type | tuple]] = {
               "order": list, "system": str, "until_settled": bool, "settle_min_s": NUM},
     "initial": {"delta_13": NUM, "phi_1": NUM},
     "record": {"timeseries": list, "every_steps": int, "min_off_s": NUM, "motion": bool, "motion_every_steps": int},
-    "analysis": {"n_strides": int, "tol_rad": NUM, "skip_s": NUM, "bandwidth_rad": NUM},
+    "analysis": {"n_strides": int, "tol_rad": NUM, "skip_s": NUM, "bandwidth_rad": NUM, "delta_13_reading": str},
 }
 CONNECTION_KEYS = {"from": str, "to": str, "convert": str, "limbs": list, "joints": list, "optional": bool}
 

@@ -207,6 +207,8 @@ def observer_specs(study, d: Draft) -> tuple[ObserverSpec, ...]:
                 opts["stop_when_settled"] = {"n_strides": a["n_strides"], "tol_rad": a["tol_rad"],
                                              "after_s": a["skip_s"],
                                              "min_s": float(study.data["study"].get("settle_min_s", 0.0))}
+                if a["delta_13_reading"] != "after_reset":  # the default leaves the rule (and identity) as it was
+                    opts["stop_when_settled"]["reading"] = a["delta_13_reading"]
         out.append(ObserverSpec(o["type"], opts))
     if "body" in study.system.units and records_motion(study, d):
         out.append(ObserverSpec(MOTION_RECORDER, {"every_steps": int(rec.get("motion_every_steps", 20))}))
