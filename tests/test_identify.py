@@ -258,3 +258,32 @@ def test_sensitivity_with_targets_ranks_their_distances_and_reports(tmp_path):
     assert np.allclose(overall["sum of mu_star"], e.sort_values(ascending=False).values)
     md = (out / "report.md").read_text()
     assert "Overall" in md and md.index(overall["parameter"][0]) < md.index(overall["parameter"][2])
+
+
+def test_calibration_starts_with_the_given_settings(tmp_path):
+    """[calibrate] start: the settings are the first trials, in order, whatever the batch size (five
+    starts over two batches of four), and the sampler takes over after them."""
+    starts = [0.3, 2.9, 0.7, 2.2, 1.1]
+    text = CAL.replace("TRIALS", "8").replace("seed = 5", "seed = 5\nstart = [" + ", ".join(
+        f'{{"q.x" = {x}}}' for x in starts) + "]")
+    study_file = _write(tmp_path, "cal.toml", text)
+    assert cosim_main(["run", str(study_file), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    table = pd.read_parquet(tmp_path / "out" / "calibration.parquet").sort_values("trial")
+    assert table["param.q.x"].tolist()[:5] == starts
+    assert table["batch"].tolist() == [0, 0, 0, 0, 1, 1, 1, 1]
+    assert np.allclose(table["metric.y"], table["param.q.x"] ** 2, rtol=1e-12)
+    assert len(set(table["param.q.x"].tolist()[5:]) - set(starts)) == 3   # then the sampler's own
+
+
+@pytest.mark.parametrize("start, field, words", [
+    ('[{"q.y" = 1.0}]', "calibrate.start[0]", "did you mean 'q.x'"),
+    ('[{"q.x" = 4.0}]', "calibrate.start[0].q.x", "in [0, 3]"),
+    ('[{}]', "calibrate.start[0]", "sets no value for q.x"),
+    ('{"q.x" = 1.0}', "calibrate.start", "must be list"),
+    ('[1.0]', "calibrate.start", "array of tables"),
+])
+def test_bad_calibration_starts_name_the_field(tmp_path, capsys, start, field, words):
+    p = _write(tmp_path, "bad.toml", CAL.replace("TRIALS", "4").replace("seed = 5", f"seed = 5\nstart = {start}"))
+    assert cosim_main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert field in err and words in err and "Traceback" not in err

@@ -36,6 +36,36 @@ class CalibrationPlan:
     search_body: str = "exudyn"
     #: with search_body = "numba": how many of the best trials are re-scored on the Exudyn body
     rescore_best: int = 0
+    #: settings evaluated first, before the sampler proposes any ([[calibrate.start]]): a previous best
+    #: or a published fit, so that the calibration's own table scores them under today's protocols
+    start: tuple[dict[str, Any], ...] = ()
+
+
+def parse_start(table: Any, space: Space) -> tuple[dict[str, Any], ...]:
+    """[[calibrate.start]]: each a complete setting of the space, every value inside its range."""
+    if table is None:
+        return ()
+    if not isinstance(table, list) or not all(isinstance(t, dict) for t in table):
+        raise IdentifyError("calibrate.start", "must be an array of tables ([[calibrate.start]]), each setting every "
+                                               "parameter of [calibrate.parameters]")
+    out = []
+    for i, t in enumerate(table):
+        where = f"calibrate.start[{i}]"
+        extra = sorted(set(t) - set(space.names))
+        if extra:
+            from cosim.suggest import unknown
+            raise IdentifyError(where, unknown("parameter of [calibrate.parameters]", extra[0], space.names))
+        missing = [n for n in space.names if n not in t]
+        if missing:
+            raise IdentifyError(where, f"sets no value for {', '.join(missing)} (a start is a whole setting)")
+        for n, b, c in zip(space.names, space.bounds, space.choices):
+            v = t[n]
+            if c is not None and v not in c:
+                raise IdentifyError(f"{where}.{n}", f"must be one of {', '.join(map(str, c))}, got {v!r}")
+            if c is None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not b[0] <= v <= b[1]):
+                raise IdentifyError(f"{where}.{n}", f"must be a number in [{b[0]:g}, {b[1]:g}], got {v!r}")
+        out.append({n: (t[n] if c is not None else float(t[n])) for n, c in zip(space.names, space.choices)})
+    return tuple(out)
 
 
 def calibration_plan(study) -> CalibrationPlan:
@@ -59,7 +89,10 @@ def calibration_plan(study) -> CalibrationPlan:
     if rescore < 0 or (body == "exudyn" and rescore):
         raise IdentifyError("calibrate.rescore_best", "must be >= 0, and only with search_body = \"numba\" (the best "
                                                       "trials of a search on the twin re-scored on Exudyn)")
-    return CalibrationPlan(space, targets, sampler, trials, batch, seed, body, min(rescore, trials))
+    start = parse_start(t.get("start"), space)
+    if len(start) > trials:
+        raise IdentifyError("calibrate.start", f"{len(start)} starts, more than the {trials} trials")
+    return CalibrationPlan(space, targets, sampler, trials, batch, seed, body, min(rescore, trials), start)
 
 
 def probe_evaluations(study) -> Evaluations:
@@ -178,6 +211,9 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                                                                                      plan.targets])}},
                    out_dir / "calibration.json")
         ostudy = open_calibration(out_dir, study.name, plan)
+        if plan.start and not ostudy.get_trials(deepcopy=False):  # once: the journal keeps them queued
+            for setting in plan.start:
+                ostudy.enqueue_trial(setting)
         specs = [t.spec for t in plan.targets]
         searched = search_study(study, "calibrate")
         State = optuna.trial.TrialState
@@ -191,7 +227,8 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                 k = pending[0].number // plan.batch
                 numbers, params = [t.number for t in pending], [dict(t.params) for t in pending]
             else:
-                k = len(trials) // plan.batch
+                # the batch number counts the trials asked so far (a queued start is not asked yet)
+                k = sum(t.state != State.WAITING for t in trials) // plan.batch
                 ostudy.sampler = _sampler(plan, k)
                 asked = [ostudy.ask() for _ in range(min(plan.batch, plan.trials - len(done)))]
                 numbers, params = [t.number for t in asked], [_suggest(t, plan.space) for t in asked]

@@ -42,8 +42,8 @@ class CalibrateKind(IdentifyKind):
     name = "calibrate"
     table = "calibrate"
     schema = {"sampler": str, "trials": int, "batch": int, "seed": int, "parameters": dict,
-              "targets": (dict, str), "search_body": str, "rescore_best": int}
-    replaced_whole = ("parameters", "targets")
+              "targets": (dict, str), "search_body": str, "rescore_best": int, "start": list}
+    replaced_whole = ("parameters", "targets", "start")
 
     def evaluations(self, study) -> Evaluations:
         return probe_evaluations(study)
