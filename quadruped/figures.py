@@ -154,7 +154,7 @@ def footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float 
     iv = analysis.footprint_intervals(events)
     if t_end is None:
         t_end = float(iv["end"].max()) if len(iv) else window_s
-    fig, ax = new_figure(figsize=(10, 2.1))
+    fig, ax = new_figure(figsize=(8.4, 2.1))
     _footprint_ax(ax, events, t_end - window_s, t_end, title)
     if mark is not None:
         ax.axvline(mark, color="k", lw=1, ls="--")
@@ -166,7 +166,7 @@ def footprint(events: pd.DataFrame, t_end: float | None = None, window_s: float 
 
 def footprints(panels: list[tuple[pd.DataFrame, float, float, str]]):
     """Several footprint diagrams stacked (Fig. 4): (events, t0, t1, title) each."""
-    fig, axes = new_figure(len(panels), 1, figsize=(10, 1.75 * len(panels) + 0.3), squeeze=False)
+    fig, axes = new_figure(len(panels), 1, figsize=(8.4, 1.75 * len(panels) + 0.3), squeeze=False)
     for ax, (ev, t0, t1, title) in zip(axes[:, 0], panels):
         _footprint_ax(ax, ev, t0, t1, title)
     axes[0, 0].legend(handles=[Patch(color=FORE, label="forelimb stance"), Patch(color=HIND,
@@ -178,28 +178,83 @@ def footprints(panels: list[tuple[pd.DataFrame, float, float, str]]):
 
 # ---- Δ13 over time (free runs) -------------------------------------------------------------
 
-def delta13_time(events: pd.DataFrame, runs: pd.DataFrame, skip_s: float = 0.0, n_strides: int = 10):
-    """Δ13 at each RH touchdown against time for every run; the settling window shaded."""
-    fig, ax = new_figure(figsize=(10, 3.8))
+def judged_touchdowns(ev: pd.DataFrame, skip_s: float, n_strides: int) -> pd.DataFrame:
+    """The RH touchdowns of one run the settling rule judges: its last ``n_strides`` after ``skip_s``
+    (fewer when the run has fewer; quadruped.analysis.convergence)."""
+    d = analysis.delta13_series(ev)
+    return d[d["t"] >= skip_s].tail(n_strides)
+
+
+def fitted_range(values: np.ndarray, tol: float) -> tuple[float, float, float]:
+    """(centre, low, high) of an axis fitted to circular values (rad): the values unwrapped around their
+    circular mean, with a margin of a tenth of their span and at least 1.5 ``tol``."""
+    m = analysis.circ_mean(values)
+    u = m + analysis.circ_diff(values, m)
+    pad = max(0.1 * float(u.max() - u.min()), 1.5 * tol)
+    return m, float(u.min()) - pad, float(u.max()) + pad
+
+
+#: above this span (rad) the runs' Δ13 cover more than one gait: the axis is the full circle itself
+SPANS_GAITS_RAD = 1.2
+
+
+def delta13_time(events: pd.DataFrame, runs: pd.DataFrame, skip_s: float = 0.0, n_strides: int = 10,
+                 tol: float = 0.05):
+    """Δ13 at each RH touchdown against time for every run, on an axis fitted to the data, with the
+    paper's gait values that fall in it (dashed), the touchdowns the settling rule judges circled and
+    its settling band (their circular mean ± ``tol``) drawn over them; the full circle 0-2π beside it in a
+    small panel, or as the axis itself when the runs span gaits (more than SPANS_GAITS_RAD)."""
+    fig, (ax, circ) = new_figure(1, 2, figsize=(8.4, 3.5), gridspec_kw={"width_ratios": [5.2, 1]})
     init = runs.set_index("run_id")["initial_delta_13"].to_dict() if "initial_delta_13" in runs else {}
+    rh = events[events["limb"] == 3]
+    centre, lo, hi = fitted_range(rh["delta_13"].to_numpy(float), tol)
+    full = hi - lo > SPANS_GAITS_RAD
+    if full:
+        lo, hi = 0.0, TWO_PI
+
+    def on_axis(x):
+        x = np.asarray(x, float)
+        return np.mod(x, TWO_PI) if full else centre + analysis.circ_diff(x, centre)
+
+    judged = []
     for k, (rid, ev) in enumerate(events.groupby("run_id", sort=False)):
         d = analysis.delta13_series(ev)
         lbl = f"run {rid[:8]}"
         v = init.get(rid)
         if v is not None and v == v:
             lbl = f"from {D13}₀ = {v:.2f} (run {rid[:8]})"
-        ln, = ax.plot(d["t"], d["delta_13"], ".-", ms=4, lw=0.6, label=lbl)
-        tail = d[d["t"] >= skip_s].tail(n_strides)
+        ln, = ax.plot(d["t"], on_axis(d["delta_13"]), ".-", ms=4, lw=0.6, label=lbl)
+        circ.plot(d["t"], np.mod(d["delta_13"], TWO_PI), ".", ms=1.5, color=ln.get_color())
+        tail = judged_touchdowns(ev, skip_s, n_strides)
         if len(tail) and k < 12:
-            ax.plot(tail["t"], tail["delta_13"], "o", ms=6, mfc="none", mec=ln.get_color())
+            judged.append(len(tail))
+            ax.plot(tail["t"], on_axis(tail["delta_13"]), "o", ms=6, mfc="none", mec=ln.get_color())
+            m = float(on_axis(analysis.circ_mean(tail["delta_13"])))
+            ax.fill_between([tail["t"].iloc[0], tail["t"].iloc[-1]], m - tol, m + tol, color=ln.get_color(),
+                            alpha=0.18, lw=0, zorder=0)
     if skip_s > 0:
         ax.axvspan(0, skip_s, color="0.93", zorder=0, label=f"first {skip_s:g} s: not judged")
-    _paper_lines(ax)
-    ax.plot([], [], "o", mfc="none", mec="0.3", label=f"judged: the last {n_strides} RH touchdowns"
-                                                      + (f" after {skip_s:g} s" if skip_s > 0 else ""))
-    ax.set(xlabel="time (s)", ylabel=D13_LABEL, ylim=(0, TWO_PI))
-    _circle_ticks(ax)
-    ax.legend(loc="lower left", ncol=2 if events["run_id"].nunique() > 3 else 1)
+    _paper_lines(ax, lo, hi)
+    if judged:
+        n = f"{judged[0]}" if len(set(judged)) == 1 else f"{min(judged)}–{max(judged)}"
+        ax.plot([], [], "o", mfc="none", mec="0.3", label=f"judged: the last {n} RH touchdowns"
+                                                          + (f" after {skip_s:g} s" if skip_s > 0 else ""))
+        ax.fill_between([], [], [], color="0.3", alpha=0.18, lw=0, label=f"settling band: their mean ± {tol:g} rad")
+    ax.set(xlabel="time (s)", ylabel=D13_LABEL, ylim=(lo, hi))
+    if full:
+        _circle_ticks(ax)
+    ax.legend(loc="best", ncol=2 if events["run_id"].nunique() > 3 else 1)
+    # the full circle, small: where the data lie among the paper's gaits
+    for name, val in GAIT_DELTA_13.items():
+        circ.axhline(val, color="0.6", lw=0.7, ls="--", zorder=0)
+        circ.annotate(name, xy=(1.0, val), xycoords=("axes fraction", "data"), xytext=(2, 0),
+                      textcoords="offset points", va="center", fontsize=7.5, color="0.35")
+    if not full:
+        circ.axhspan(np.mod(lo, TWO_PI), np.mod(lo, TWO_PI) + (hi - lo), color="tab:orange", alpha=0.25, lw=0)
+    circ.set(ylim=(0, TWO_PI), title="full circle", xlabel="time (s)")
+    circ.title.set_fontsize(9)
+    circ.tick_params(labelsize=7.5)
+    _circle_ticks(circ)
     fig.tight_layout()
     return fig
 
@@ -424,8 +479,9 @@ def study_figures(d) -> list[Figure]:
                               "maps use the touchdowns after it; no fixed point was resolved)",
                               clamp_and_release(ev, runs, param), "cf. Fig. 7"))
     if not d.has_levels and not d.has_map:
-        out.append(Figure("delta13_vs_time", "Δ13 at each RH touchdown over time",
-                          delta13_time(ev, runs, d.skip_s, d.n_strides), "cf. Figs. 5a-7"))
+        out.append(Figure("delta13_vs_time", "Δ13 at each RH touchdown over time, on an axis fitted to the data "
+                          "(the full circle beside it; shaded there: the range shown)",
+                          delta13_time(ev, runs, d.skip_s, d.n_strides, d.tol_rad), "cf. Figs. 5a-7"))
         panels = []
         for rid, e in list(ev.groupby("run_id", sort=False))[:4]:
             iv = analysis.footprint_intervals(e)
@@ -435,9 +491,9 @@ def study_figures(d) -> list[Figure]:
             s = d.summary.set_index("run_id").loc[rid] if len(d.summary) and rid in set(d.summary["run_id"]) \
                 else None
             if s is not None and s["converged"]:
-                what = f"{s['gait']}, Δ13 {s['delta_13']:.2f} rad"
+                what = f"{s['gait']}, Δ13 {s['delta_13']:.3f} rad"
             elif s is not None and s["delta_13"] == s["delta_13"]:
-                what = f"not settled, Δ13 ≈ {s['delta_13']:.2f} rad"
+                what = f"not settled, Δ13 ≈ {s['delta_13']:.3f} rad"
             else:
                 what = "not settled"
             panels.append((e, t1 - 2.0, t1, f"run {rid[:8]}, last 2 s: {what}"))

@@ -7,9 +7,9 @@ from these, so that one change of style reaches them all. The verdicts are quadr
 """
 from __future__ import annotations
 
-import base64
 import html
 import math
+import re
 from typing import Callable, Iterable
 
 import numpy as np
@@ -30,6 +30,7 @@ h3{font-size:1.05em;margin:1.2em 0 .4em}
 .card h2{margin-top:.3em;border:0}
 dl.meta{display:grid;grid-template-columns:max-content minmax(0,1fr);gap:2px 14px;margin:.4em 0;font-size:92%}
 dl.meta dt{color:#57606a}dl.meta dd{margin:0;overflow-wrap:anywhere}
+p.answer{font-size:1.12em;margin:.35em 0 .6em;line-height:1.5}p.answer .verdict{font-size:80%;vertical-align:1px}
 ul.findings li{margin:.15em 0}ul.health li.warn{color:var(--bad)}
 .wrap{max-width:100%;overflow-x:auto}
 table{border-collapse:collapse;width:100%;font-size:88%}
@@ -38,11 +39,12 @@ td.txt{overflow-wrap:anywhere;min-width:8em}
 th{background:#f6f8fa;font-weight:600}
 td.num{text-align:right;font-variant-numeric:tabular-nums}
 table.score td:nth-child(1){width:17%}table.score td:nth-child(2){width:15%}table.score td:nth-child(4){width:11%}
-tr.na td{color:var(--na)}
+tr.na td{color:var(--na)}table.record{width:auto;min-width:50%}table.record th{font-weight:500;width:14em}table.record td.num{text-align:left}
+@media (max-width:760px){body{padding:10px 12px 30px}table{font-size:80%}th,td{padding:2px 4px}}
 .verdict{font-weight:600;white-space:nowrap;padding:1px 7px;border-radius:10px;font-size:92%;display:inline-block}
 .v-within{color:#fff;background:var(--ok)}.v-outside{color:#fff;background:var(--bad)}
 .v-unsettled{color:#fff;background:var(--warn)}.v-na{color:var(--na);border:1px solid var(--na)}
-figure{margin:18px 0}img{max-width:100%;height:auto;display:block}
+figure{margin:18px 0}img{max-width:100%;height:auto;display:block}svg.fig{display:block;width:100%;height:auto}
 figcaption{font-size:92%;color:#424a53;margin-top:4px}
 details{margin:.4em 0}details summary{cursor:pointer;color:#0969da}
 a{color:#0969da}code{font-size:92%}td code{white-space:nowrap}.small{font-size:88%;color:#57606a}
@@ -58,8 +60,10 @@ def page(title: str, body: str) -> str:
 
 
 def verdict_class(v: str) -> str:
-    """The CSS class of a verdict's badge (an unknown verdict is shown as 'not measured')."""
-    return {WITHIN: "within", OUTSIDE: "outside", UNSETTLED: "unsettled", NOT_MEASURED: "na"}.get(v, "na")
+    """The CSS class of a verdict's badge (an unknown verdict is shown as 'not measured'; a run that
+    fell as 'outside')."""
+    return {WITHIN: "within", OUTSIDE: "outside", UNSETTLED: "unsettled", NOT_MEASURED: "na",
+            "fell": "outside"}.get(v, "na")
 
 
 def verdict_badge(v: str) -> str:
@@ -111,17 +115,52 @@ def table(df: pd.DataFrame, cls: str = "t", row_class: Callable[[pd.Series], str
             + "</tbody></table></div>")
 
 
+def record_table(df: pd.DataFrame, cls: str = "t record") -> str:
+    """A one-row DataFrame as a two-column table, one row per column (name, value): what a table of a
+    single run is on a narrow screen, where a dozen columns side by side do not fit."""
+    r = df.iloc[0]
+    rows = []
+    for c in df.columns:
+        v = r[c]
+        if c == "run" and isinstance(v, str) and len(v) > 8:
+            rows.append(f"<tr><th>{escape(str(c))}</th><td><code>{escape(v)}</code></td></tr>")
+            continue
+        text, num = cell(v, str(c))
+        rows.append(f"<tr><th>{escape(str(c))}</th><td{' class=num' if num else ''}>{text}</td></tr>")
+    return f"<div class='wrap'><table class='{cls}'><tbody>" + "".join(rows) + "</tbody></table></div>"
+
+
 def definition_list(items: Iterable[tuple[str, object]]) -> str:
     """(name, value) pairs as the meta list of a headline card."""
     return "<dl class='meta'>" + "".join(f"<dt>{escape(k)}</dt><dd>{escape(str(v))}</dd>" for k, v in items) + "</dl>"
 
 
-def figure(name: str, title: str, png: bytes, k: int, paper: str = "") -> str:
-    """Figure ``k`` inline (its PNG), its caption, and links to figures/NAME.svg and .png beside the page;
-    ``paper`` names the paper's figure it corresponds to."""
-    b64 = base64.b64encode(png).decode()
+_SVG_ID = re.compile(r'(id="|href="#|url\(#)([^")]+)')
+_SVG_SIZE = re.compile(r'<svg\b([^>]*?)\swidth="([0-9.]+)pt"\sheight="([0-9.]+)pt"')
+
+
+def inline_svg(svg: bytes | str, prefix: str, label: str) -> str:
+    """A matplotlib SVG file as an element of the page: its XML prolog and metadata dropped, every id
+    (and every reference to one) prefixed with ``prefix`` so that several figures on a page do not share
+    ids, and sized by its viewBox to the width of the page, never wider than it was drawn (1 pt = 4/3 px),
+    so that its text scales with it."""
+    s = svg.decode("utf-8") if isinstance(svg, bytes) else svg
+    s = s[s.index("<svg"):]
+    s = re.sub(r"<metadata>.*?</metadata>\s*", "", s, count=1, flags=re.S)
+    s = _SVG_ID.sub(lambda m: f"{m.group(1)}{prefix}-{m.group(2)}", s)
+    m = _SVG_SIZE.search(s)
+    if m:
+        w_px = float(m.group(2)) * 4 / 3
+        s = (s[:m.start()] + f"<svg{m.group(1)} class='fig' role='img' aria-label='{escape(label)}' "
+             f"style='max-width:{w_px:.0f}px'" + s[m.end():])
+    return s.strip()
+
+
+def figure(name: str, title: str, svg: bytes, k: int, paper: str = "") -> str:
+    """Figure ``k`` inline (its SVG, so that its text scales with the page), its caption, and links to
+    figures/NAME.svg and .png beside the page; ``paper`` names the paper's figure it corresponds to."""
     ref = f" ({escape(paper)} of the paper)" if paper else ""
-    return (f"<figure id='fig-{escape(name)}'><img alt='{escape(title)}' src='data:image/png;base64,{b64}'>"
+    return (f"<figure id='fig-{escape(name)}'>{inline_svg(svg, f'f{k}', title)}"
             f"<figcaption><b>Figure {k}</b>{ref}. {escape(title)}. Files: <a href='figures/{name}.svg'>SVG</a>, "
             f"<a href='figures/{name}.png'>PNG</a></figcaption></figure>")
 

@@ -22,7 +22,7 @@ from .paper import NOT_MEASURED, OUTSIDE, UNSETTLED, WITHIN
 
 def _figures_html(figs: list[figures.Figure], folder: Path) -> list[str]:
     """Each figure saved under folder/figures/ and shown with its caption."""
-    return [H.figure(f.name, f.title, figures.save(f, folder / "figures")["png"], k) for k, f in enumerate(figs, 1)]
+    return [H.figure(f.name, f.title, figures.save(f, folder / "figures")["svg"], k) for k, f in enumerate(figs, 1)]
 
 
 # ---------------------------------------------------------------- sensitivity

@@ -95,7 +95,8 @@ _HEADERS = {
     "run_id": "run", "status": "status", "reason": "reason", "initial_delta_13": "initial Δ13 (rad)",
     "sim_time_s": "simulated time (s)", "wall_time_s": "wall time (s)", "mean_speed_m_s": "mean speed (m/s)",
     "distance_m": "distance (m)", "delta_13": "Δ13 (rad)", "spread": "spread (rad)", "converged": "settled",
-    "gait": "gait", "landings_limb3": "landings of RH", "duty_factor": "duty factor",
+    "gait": "gait", "landings_limb3": "RH landings", "strides_judged": "strides judged",
+    "duty_factor": "duty factor",
     "stride_frequency_hz": "stride frequency (Hz)", "direction": "ramp", "level": "level",
     "settle": "settling level", "t_end": "level ends at (s)", "settled": "settled",
     "delta_before": "Δ13 before (rad)", "delta_after": "Δ13 after (rad)", "jump": "jump (rad)",
@@ -113,19 +114,22 @@ TABLES = {
                                     "delta_after", "jump", "gait_before", "gait_after"]),
     "fixed_points": ("Fixed points of the return maps", ["value", "delta_13", "slope", "slope_se", "points",
                                                          "stable", "ambiguous", "gait"]),
-    "gait": ("Runs and gaits", ["run_id", "status", "initial_delta_13", "sim_time_s", "landings_limb3", "delta_13",
-                                "spread", "converged", "gait", "duty_factor", "stride_frequency_hz",
-                                "mean_speed_m_s", "reason"]),
+    "gait": ("Runs and gaits", ["run_id", "initial_delta_13", "sim_time_s", "landings_limb3", "strides_judged",
+                                "delta_13", "spread", "converged", "gait", "duty_factor", "stride_frequency_hz",
+                                "mean_speed_m_s"]),
     "levels": ("Dwell levels of the ramps", ["run_id", "direction", "initial_delta_13", "level", "settle", "value",
                                              "t_end", "delta_13", "spread", "settled", "gait"]),
     "runs": ("Runs", ["run_id", "status", "direction", "initial_delta_13", "clamp_target_delta_13", "release_t",
                       "nested_parameter", "nested_value", "sim_time_s", "wall_time_s", "distance_m", "reason"]),
 }
 COLLAPSE_ROWS = 12
+#: a one-row table with more columns than this is shown as (column, value) rows
+RECORD_COLUMNS = 6
 
 
-def human_table(name: str, df: pd.DataFrame, sweep: str = "") -> pd.DataFrame:
-    """The table as the report shows it: chosen columns, human headers with units."""
+def human_table(name: str, df: pd.DataFrame, sweep: str = "", skip_s: float = 0.0) -> pd.DataFrame:
+    """The table as the report shows it: chosen columns, human headers with units; ``skip_s``, the
+    study's [analysis] skip, is said where a count starts after it (RH landings after skip_s)."""
     cols = TABLES.get(name, (name, list(df.columns)))[1]
     cols = [c for c in cols if c in df.columns]
     if name == "runs":
@@ -148,6 +152,8 @@ def human_table(name: str, df: pd.DataFrame, sweep: str = "") -> pd.DataFrame:
     ren.update({c: parameter_label(c[len("sweep."):]) for c in cols if c.startswith("sweep.")})
     if name == "levels":
         ren["settle"] = "level kind"
+    if skip_s > 0:
+        ren["landings_limb3"] = f"RH landings after {skip_s:g} s"
     return out.rename(columns=ren)
 
 
@@ -177,7 +183,7 @@ class Report:
         for name, df in self.tables.items():
             if name == "paper_vs_ours":
                 continue
-            human_table(name, df, self.d.sweep).to_csv(tdir / f"{name}.csv", index=False)
+            human_table(name, df, self.d.sweep, self.d.skip_s).to_csv(tdir / f"{name}.csv", index=False)
         return self._figs
 
     # -- HTML ------------------------------------------------------------------------------------
@@ -186,17 +192,19 @@ class Report:
         st = h.study
         meta = [("study file", st["file"] or "—"), ("kind", st["kind"] + (f", sweeping {st['swept']}"
                                                                           if st["swept"] else "")),
-                ("variant", st["variant"]), ("git commit", st["git commit"]), ("FMUs", st["FMUs"]),
-                ("settling rule", st["analysis"])]
+                ("variant", st["variant"]), ("duration", st["duration"] or "—"), ("git commit", st["git commit"]),
+                ("FMUs", st["FMUs"]), ("settling rule", st["analysis"])]
         if st["description"]:
             meta.insert(0, ("question", st["description"]))
         dl = H.definition_list(meta)
+        answer = (f"<p class='answer' id='verdict'>{H.verdict_badge(h.verdict_kind)} {html.escape(h.verdict)}</p>"
+                  if h.verdict else "")
         find = "".join(f"<li>{html.escape(s)}</li>" for s in h.findings)
         first_warns = bool(h.failed or self.d.incomplete)
         health = "".join(f"<li{' class=warn' if (k > 0 or first_warns) else ''}>{html.escape(s)}</li>"
                          for k, s in enumerate(h.health))
         counts = H.verdict_counts(h.status, VERDICTS)
-        return (f"<section class='card' id='headline'><h1>{html.escape(st['name'])}</h1>"
+        return (f"<section class='card' id='headline'><h1>{html.escape(st['name'])}</h1>{answer}"
                 f"{dl}<h2>What it found</h2><ul class='findings'>{find}</ul>"
                 f"<h2>Run health</h2><ul class='health'>{health}</ul>"
                 f"<p class='small'>Scorecard: {counts}</p></section>")
@@ -221,7 +229,7 @@ class Report:
     def _figures_html(self, figs) -> str:
         parts = ["<section id='figures'><h2>Figures</h2>"]
         for k, (f, data) in enumerate(figs, 1):
-            parts.append(H.figure(f.name, f.title, data["png"], k, f.paper))
+            parts.append(H.figure(f.name, f.title, data["svg"], k, f.paper))
         if not figs:
             parts.append("<p>No figure: the runs recorded no landing.</p>")
         parts.append("</section>")
@@ -240,12 +248,13 @@ class Report:
                 df = df[df["run_id"].isin(free)]
                 if not len(df):
                     continue
-            h = human_table(name, df, self.d.sweep)
+            h = human_table(name, df, self.d.sweep, self.d.skip_s)
             csv = f" <a class='small' href='tables/{name}.csv'>CSV</a>"
             if not len(h):
                 parts.append(f"<h3 id='table-{name}'>{title}</h3><p>None detected.{csv}</p>")
                 continue
-            t = H.table(h)
+            # a table of one run reads down, not across: a dozen columns do not fit a narrow window
+            t = H.record_table(h) if len(h) == 1 and len(h.columns) > RECORD_COLUMNS else H.table(h)
             if len(h) > COLLAPSE_ROWS:
                 parts.append(f"<h3 id='table-{name}'>{title}</h3><details><summary>{len(h)} row{'s' if len(h) != 1 else ''}</summary>{t}"
                              f"</details><p>{csv}</p>")
@@ -271,10 +280,13 @@ class Report:
         h = self.headline
         st = h.study
         lines = [f"# {st['name']}", ""]
+        if h.verdict:
+            lines += [f"**{h.verdict_kind}**: {h.verdict}", ""]
         if st["description"]:
             lines += [f"*{st['description']}*", ""]
         lines += [f"- study file: `{st['file']}`; kind: {st['kind']}" + (f" ({st['swept']})" if st["swept"] else "")
-                  + f"; variant: {st['variant']}", f"- git commit: `{st['git commit']}`", f"- FMUs: {st['FMUs']}",
+                  + f"; variant: {st['variant']}" + (f"; duration: {st['duration']}" if st["duration"] else ""),
+                  f"- git commit: `{st['git commit']}`", f"- FMUs: {st['FMUs']}",
                   f"- settling rule: {st['analysis']}", "", "## What it found", ""]
         lines += [f"- {s}" for s in h.findings]
         lines += ["", "## Run health", ""] + [f"- {s}" for s in h.health]

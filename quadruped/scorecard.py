@@ -140,7 +140,7 @@ def load(out_dir: str | Path) -> StudyData:
     incomplete = store.incomplete(store.run_ids())
     d = StudyData(out_dir, man, runs, events, pd.DataFrame(), incomplete=incomplete)
     if len(events):
-        d.summary = analysis.gait_summary(events, n_strides=d.n_strides, tol=d.tol_rad, skip_s=d.skip_s)
+        d.summary = judged_summary(events, d.n_strides, d.tol_rad, d.skip_s)
     if not len(events) or not len(runs):
         return d
     lv_by_run = levels_by_run(man)
@@ -155,6 +155,26 @@ def load(out_dir: str | Path) -> StudyData:
         d.fixed_points = hysteresis.fixed_point_table(d.pairs, d.option("bandwidth_rad", 0.15))
         d.has_map = True
     return d
+
+
+def judged_summary(events: pd.DataFrame, n_strides: int, tol: float, skip_s: float) -> pd.DataFrame:
+    """analysis.gait_summary per run, with what the report says of every run filled in: ``strides_judged``
+    (the RH landings after ``skip_s`` the settling rule looked at: the last ``n_strides``, or all of them
+    when there are fewer) and, for a run with fewer landings than the rule needs, Δ13 and its spread over
+    those it has (it stays unsettled). The headline, the verdict, the tables and the figures all read
+    these numbers."""
+    s = analysis.gait_summary(events, n_strides=n_strides, tol=tol, skip_s=skip_s)
+    if not len(s):
+        return s
+    s["strides_judged"] = np.minimum(s["landings_limb3"].to_numpy(int), n_strides)
+    groups = dict(tuple(events.groupby("run_id"))) if "run_id" in events else {"": events}
+    for k in s.index[s["delta_13"].isna() & (s["landings_limb3"] > 0)]:
+        ev = groups[s.at[k, "run_id"]]
+        tail = ev[(ev["limb"] == 3) & (ev["t"] >= skip_s)]["delta_13"].to_numpy(float)
+        m = analysis.circ_mean(tail)
+        s.at[k, "delta_13"] = m
+        s.at[k, "spread"] = float(np.abs(analysis.circ_diff(tail, m)).max())
+    return s
 
 
 # ---- helpers ---------------------------------------------------------------------------------
@@ -178,8 +198,8 @@ def _spread(vals, around: float | None = None) -> tuple[float, float, float]:
 def _vals_text(vals, what: str, unit: str = "rad") -> str:
     m, lo, hi = _spread(vals)
     if len(vals) == 1:
-        return f"{_f(m)} {unit} ({what})"
-    return f"{_f(m)} {unit} (range {_f(lo)}–{_f(hi)}, n = {len(vals)} {what})"
+        return f"{_f(m, 3)} {unit} ({what})"
+    return f"{_f(m, 3)} {unit} (range {_f(lo, 3)}–{_f(hi, 3)}, n = {len(vals)} {what})"
 
 
 def _fmt_values(vals) -> str:
@@ -236,20 +256,15 @@ def free_run_outcomes(d: StudyData) -> list[dict]:
         ev = d.events[(d.events["run_id"] == rid) & (d.events["limb"] == 3)] if len(d.events) else d.events
         o["landings"] = len(ev)
         o["last"] = float(ev["delta_13"].iloc[-1]) if len(ev) else float("nan")
-        if s is not None:
+        if s is not None:   # judged_summary's numbers: the tables show the same
             o.update(value=float(s["delta_13"]), spread=float(s["spread"]), settled=bool(s["converged"]),
-                     landings_after_skip=int(s["landings_limb3"]))
+                     landings_after_skip=int(s["landings_limb3"]), strides=int(s["strides_judged"]),
+                     gait=str(s["gait"]))
         else:
-            o.update(value=float("nan"), spread=float("nan"), settled=False, landings_after_skip=0)
-        o["short"] = False
-        o["strides"] = d.n_strides
-        if not o["settled"] and o["value"] != o["value"] and len(ev):
-            # fewer RH landings after skip_s than the rule needs: not settled; say what there is
-            tail = ev[ev["t"] >= d.skip_s]["delta_13"].to_numpy()
-            if len(tail):
-                m = analysis.circ_mean(tail)
-                o.update(value=m, spread=float(np.abs(analysis.circ_diff(tail, m)).max()), short=True,
-                         strides=len(tail))
+            o.update(value=float("nan"), spread=float("nan"), settled=False, landings_after_skip=0, strides=0,
+                     gait="unsettled")
+        # fewer RH landings after skip_s than the rule needs: not settled; Δ13 and spread over those there are
+        o["short"] = not o["settled"] and 0 < o["landings_after_skip"] < d.n_strides
         o["fell"] = r.get("status") != "ok"
         out.append(o)
     return out
@@ -269,9 +284,10 @@ def run_sentence(d: StudyData, o: dict) -> str:
     if o["fell"]:
         return f"The run {start}ended early: {o['reason']}."
     if o["settled"]:
-        g = _gait_of(o["value"])
+        g = o.get("gait") or _gait_of(o["value"])   # the table's gait (asymmetric when a pair is not in antiphase)
         ref = f" (paper {GAIT_DELTA_13[g]})" if g in GAIT_DELTA_13 else ""
-        return f"The run {start}settles at Δ13 = {_f(o['value'])} rad: {g}{ref}."
+        return (f"The run {start}settles at Δ13 = {_f(o['value'], 3)} rad (spread {_f(o['spread'], 3)} rad over the "
+                f"last {o['strides']} RH strides): {g}{ref}.")
     n = d.n_strides
     if o["short"]:
         return (f"The run {start}reaches Δ13 {_f(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s: only "
@@ -590,15 +606,104 @@ class Headline:
     status: dict           # verdict -> count
     ok: int = 0
     failed: int = 0
+    verdict: str = ""      # the answer to the study's question, in one or two sentences (verdict())
+    verdict_kind: str = NOT_MEASURED   # its badge: a quadruped.paper verdict, or FELL
 
 
-def _description(man: dict) -> str:
+#: The verdict of a run that ended early (a fall, a failure).
+FELL = "fell"
+
+
+def _gait_verdict(o: dict) -> tuple[str, str]:
+    """A settled free run against the paper's value of the gait it settled in."""
+    g = o["gait"]
+    v, spread, n = o["value"], o["spread"], o["strides"]
+    how = f"Δ13 = {_f(v, 3)} rad (spread {_f(spread, 3)} rad over the last {n} RH strides)"
+    g0 = _gait_of(float(o["initial"])) if o.get("initial") is not None and o["initial"] == o["initial"] else ""
+    left = f", having started at the paper's {g0} (Δ13₀ = {_f(o['initial'])})" if g0 in GAIT_DELTA_13 and g0 != g \
+        else ""
+    if g not in GAIT_DELTA_13:
+        what = ("its left-right pairs are not in antiphase, so it is none of the paper's symmetric gaits"
+                if g == analysis.ASYMMETRIC else
+                "none of the paper's gaits (" + ", ".join(f"{k} {x}" for k, x in GAIT_DELTA_13.items()) + ")")
+        return f"Settled at {how}{left}: {what}.", OUTSIDE
+    target, tol = TARGETS[f"{g}_delta_13"]
+    dev = float(analysis.circ_diff(v, target))
+    verdict = WITHIN if abs(dev) <= tol else OUTSIDE
+    where = "within" if verdict == WITHIN else f"{abs(dev):.2f} rad {'above' if dev > 0 else 'below'}, outside"
+    return f"{g.capitalize()} reached and settled at {how}{left}, {where} the paper's {target} ± {tol:g} rad.", verdict
+
+
+def _run_verdict(d: StudyData, o: dict) -> tuple[str, str]:
+    if o["fell"]:
+        return f"The run ended early, at t = {o['t_end']:g} s: {o['reason']}.", FELL
+    if o["settled"]:
+        return _gait_verdict(o)
+    if o["value"] != o["value"]:
+        return f"No verdict: no RH landing after {d.skip_s:g} s in {o['t_end']:g} s.", UNSETTLED
+    why = (f"only {o['strides']} RH landings after {d.skip_s:g} s, the rule needs {d.n_strides}" if o["short"] else
+           f"spread {_f(o['spread'], 3)} rad over the last {o['strides']} RH strides, the rule allows {d.tol_rad:g}"
+           if o["spread"] >= d.tol_rad else "Δ13 still drifts")
+    g = _gait_of(o["value"])
+    near = f", near the paper's {g} ({GAIT_DELTA_13[g]})" if g in GAIT_DELTA_13 else ""
+    return (f"Not settled after {o['t_end']:g} s ({why}): Δ13 ≈ {_f(o['value'], 3)} rad{near}; no verdict.",
+            UNSETTLED)
+
+
+def verdict(d: StudyData, rows: list[Row], free: list[dict]) -> tuple[str, str]:
+    """The answer to the study's question, first thing a reader sees: (text, badge verdict).
+
+    A single run: the gait it reached and settled in, its Δ13 and spread over the strides the settling
+    rule judged, against the paper's value ± tolerance; or why it has no verdict (not settled, fell).
+    A study measuring paper quantities (ramps, return maps, nested): each of its own quantities' sentence
+    and verdict. Several free runs: how many settled in which gait."""
+    if len(free) == 1 and d.kind in ("single", "grid"):
+        return _run_verdict(d, free[0])
+    own = [r for r in rows if r.key in _own_quantities(d) and r.verdict != NOT_MEASURED]
+    if own:
+        kinds = {r.verdict for r in own}
+        kind = OUTSIDE if OUTSIDE in kinds else UNSETTLED if UNSETTLED in kinds else WITHIN
+        return " ".join(f"{r.sentence.rstrip('.')}: {r.verdict}." for r in own), kind
+    if free:
+        counts = Counter(o["gait"] if o["settled"] else ("fell" if o["fell"] else "unsettled") for o in free)
+        parts = [f"{n} {g}" for g, n in counts.most_common()]
+        settled = sum(n for g, n in counts.items() if g not in ("fell", "unsettled"))
+        return f"{settled} of {len(free)} runs settled: " + ", ".join(parts) + ".", NOT_MEASURED
+    return "No paper quantity could be measured from these runs.", NOT_MEASURED
+
+
+def _study_table(man: dict) -> dict:
+    """The [study] table of the variant that ran: the file's, with [quick.study] over it for a quick run."""
     txt = man.get("study_text", "")
     try:
         import tomllib
-        return str(tomllib.loads(txt).get("study", {}).get("description", "")) if txt else ""
+        data = tomllib.loads(txt) if txt else {}
     except Exception:
+        return {}
+    s = dict(data.get("study", {}))
+    if man.get("quick"):
+        s.update(data.get("quick", {}).get("study", {}))
+    return s
+
+
+def _description(man: dict) -> str:
+    return str(_study_table(man).get("description", ""))
+
+
+def duration_text(d: StudyData) -> str:
+    """How long the runs lasted, as configured (the manifest's steps × h) and as run: '10 s' or
+    'until Δ13 settles, at most 15 s (ran 8.4 s)'."""
+    cfgs = [r.get("config", {}) for r in d.manifest.get("runs", [])]
+    durations = sorted({round(c["steps"] * c["step_size_s"], 9) for c in cfgs if "steps" in c})
+    if not durations:
         return ""
+    until = any(o.get("options", {}).get("stop_when_settled") for c in cfgs for o in c.get("observers", []))
+    span = f"{durations[0]:g} s" if len(durations) == 1 else f"{durations[0]:g}–{durations[-1]:g} s"
+    text = f"until Δ13 settles, at most {span}" if until else span + (" per run" if len(cfgs) > 1 else "")
+    ran = d.runs["sim_time_s"].dropna() if "sim_time_s" in d.runs else pd.Series(dtype=float)
+    if len(ran) == 1 and (until or float(ran.iloc[0]) < durations[0] - 1e-9):
+        text += f" (ran {float(ran.iloc[0]):g} s)"
+    return text
 
 
 def health_lines(d: StudyData) -> tuple[list[str], int, int]:
@@ -640,7 +745,8 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     fmus = [f"{v.get('unit', '?')}: {Path(v.get('path', '?')).name} (sha256 {k[:12]})"
             for k, v in man.get("fmus", {}).items()]
     study = {"name": d.name, "file": man.get("study_file", ""), "kind": d.kind, "variant": d.variant,
-             "description": _description(man), "git commit": str(man.get("git_commit", "?")),
+             "description": _description(man), "duration": duration_text(d),
+             "git commit": str(man.get("git_commit", "?")),
              "FMUs": "; ".join(fmus) or "none", "swept": parameter_label(d.sweep) if d.sweep else "",
              "analysis": (f"a run has settled when its last {d.n_strides} RH landings after {d.skip_s:g} s lie "
                           f"within {d.tol_rad:g} rad of their mean"
@@ -665,4 +771,5 @@ def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
     findings = [f[:1].upper() + f[1:] for f in findings]
     health, ok, failed = health_lines(d)
     status = Counter(r.verdict for r in rows)
-    return Headline(study, findings, health, dict(status), ok, failed)
+    text, kind = verdict(d, rows, free)
+    return Headline(study, findings, health, dict(status), ok, failed, text, kind)
