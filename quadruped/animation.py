@@ -14,8 +14,10 @@ this draws, frame by frame:
 
 Positions come from the body model's own kinematics (body_exudyn.model.TreeData and
 body_exudyn.kernels.frames, the functions the body's contact uses), so the figure is the model's
-geometry, not a drawing of it. The video is WebM (VP9) written by matplotlib's FFMpegWriter with
-the ffmpeg of imageio-ffmpeg (a PyPI wheel: nothing to install on the system), sampled at
+geometry, not a drawing of it. The video is WebM (VP9), its frames drawn by matplotlib with blitting
+(the footfall diagram and everything else that does not move is drawn once; each frame redraws only
+the moving artists, about ten times faster than a full redraw) and encoded by the ffmpeg of
+imageio-ffmpeg (imageio_ffmpeg.write_frames; a PyPI wheel: nothing to install on the system), sampled at
 ``fps`` frames per simulated second: played at 1× it is real time, at ¼× a slow motion with every
 frame still shown at a quarter of the rate. `html_player` embeds it with both speeds.
 """
@@ -134,15 +136,13 @@ def write_animation(motion: pd.DataFrame, path: Path, body_parameters: dict | No
                     title: str = "", dpi: int = 80) -> Path:
     """Render the stick figure and footfall diagram of ``motion`` into the WebM video ``path``."""
     import imageio_ffmpeg
-    from matplotlib.animation import FFMpegWriter
     sel = window(motion, t_from, t_to, fps)
     sk = skeleton(sel, body_parameters)
     full = motion[(motion["t"] >= sel["t"].iloc[0] - 1e-9) & (motion["t"] <= sel["t"].iloc[-1] + 1e-9)]
     az, el = math.radians(-55.0), math.radians(18.0)
-    plt.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
     fig = plt.figure(figsize=(6.4, 5.6), dpi=dpi)
     ax = fig.add_axes((0.02, 0.30, 0.96, 0.62))
-    fax = fig.add_axes((0.10, 0.06, 0.86, 0.19))
+    fax = fig.add_axes((0.10, 0.095, 0.86, 0.18))
     ax.set_aspect("equal")
     ax.set_axis_off()
     half = 0.20   # m of world shown around the front body
@@ -157,9 +157,9 @@ def write_animation(motion: pd.DataFrame, path: Path, body_parameters: dict | No
     feet = {i: ax.plot([], [], marker="o", ms=7, color=LIMB_COLORS[i], mec=LIMB_COLORS[i], zorder=5)[0]
             for i in (1, 2, 3, 4)}
     shadow = ax.plot([], [], color="0.6", lw=1.0, ls=":", zorder=1)[0]
-    caption = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
+    caption = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=10.5, family="monospace")
     if title:
-        fig.suptitle(title, fontsize=10, y=0.985)
+        fig.suptitle(title, fontsize=12, y=0.985)
     # the footfall diagram of the window, at full resolution, with a moving marker
     tf = full["t"].to_numpy()
     cf = full[CONTACTS].to_numpy() != 0
@@ -171,8 +171,8 @@ def write_animation(motion: pd.DataFrame, path: Path, body_parameters: dict | No
     fax.set_yticks([3, 2, 1, 0], [LIMB_LABELS[i] for i in (1, 2, 3, 4)])
     fax.set_xlim(tf[0], tf[-1])
     fax.set_ylim(-0.6, 3.6)
-    fax.set_xlabel("t (s)", fontsize=8)
-    fax.tick_params(labelsize=7)
+    fax.set_xlabel("t (s)", fontsize=9.5, labelpad=1)
+    fax.tick_params(labelsize=8.5)
     for s in ("top", "right"):
         fax.spines[s].set_visible(False)
     marker = fax.axvline(tf[0], color="k", lw=1.2)
@@ -213,15 +213,27 @@ def write_animation(motion: pd.DataFrame, path: Path, body_parameters: dict | No
     path.parent.mkdir(parents=True, exist_ok=True)
     # frames per second of video = frames per simulated second, from the samples themselves: 1x is real time
     rate = 1.0 / float(np.median(np.diff(sk.t)))
-    writer = FFMpegWriter(fps=rate, codec="libvpx-vp9",
-                          extra_args=["-b:v", "0", "-crf", "40", "-deadline", "realtime", "-cpu-used", "8",
-                                      "-row-mt", "1", "-pix_fmt", "yuv420p"])
+    moving = [*grid_lines, *bodies, waist, *legs.values(), *feet.values(), shadow, caption, marker]
+    for a in moving:
+        a.set_animated(True)   # left out of the full draw: the background is drawn once
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    width, height = canvas.get_width_height()
     tmp = path.with_name(path.stem + ".part.webm")
+    frames = imageio_ffmpeg.write_frames(str(tmp), (width, height), pix_fmt_in="rgba", pix_fmt_out="yuv420p",
+                                         fps=rate, quality=None, codec="libvpx-vp9", macro_block_size=16,
+                                         output_params=["-b:v", "0", "-crf", "40", "-deadline", "realtime",
+                                                        "-cpu-used", "8", "-row-mt", "1"])
     try:
-        with writer.saving(fig, str(tmp), dpi):
-            for k in range(len(sk.t)):
-                draw(k)
-                writer.grab_frame()
+        frames.send(None)
+        for k in range(len(sk.t)):
+            canvas.restore_region(background)
+            draw(k)
+            for a in moving:
+                a.axes.draw_artist(a)
+            frames.send(np.asarray(canvas.buffer_rgba()).tobytes())
+        frames.close()
         tmp.replace(path)
     finally:
         plt.close(fig)

@@ -46,6 +46,8 @@ tr.na td{color:var(--na)}table.record{width:auto;min-width:50%}table.record th{f
 .v-unsettled{color:#fff;background:var(--warn)}.v-na{color:var(--na);border:1px solid var(--na)}
 figure{margin:18px 0}img{max-width:100%;height:auto;display:block}svg.fig{display:block;width:100%;height:auto}
 figcaption{font-size:92%;color:#424a53;margin-top:4px}
+figure.animation{display:flex;flex-wrap:wrap;gap:4px 16px;align-items:flex-start}figure.animation video{flex:0 1 512px;min-width:0;max-width:100%;height:auto;background:#fff;border:1px solid var(--line)}figure.animation figcaption{flex:1 1 240px;margin:0}.speed{display:block;margin-top:6px}.speed button{font:inherit;padding:2px 8px;margin:2px 4px 2px 0}
+.gaits{display:grid;grid-template-columns:repeat(auto-fit,minmax(280px,1fr));gap:12px}.gaits figure.animation{margin:0}.gaits h3{margin:.2em 0}
 details{margin:.4em 0}details summary{cursor:pointer;color:#0969da}
 a{color:#0969da}code{font-size:92%}td code{white-space:nowrap}.small{font-size:88%;color:#57606a}
 """

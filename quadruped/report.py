@@ -14,11 +14,13 @@ import pandas as pd
 
 from cosim.results import ResultsError, ResultStore
 
-from . import figures
+from . import clips, figures
 from . import html as H
 from . import identify_report as ir
 from . import scorecard as sc
 from .paper import NOT_MEASURED, QUANTITIES, VERDICTS, parameter_label
+from .study.kinds.draft import MOTION_DEFAULT_MAX_S
+from . import animation
 
 scorecard = sc.scorecard
 
@@ -171,6 +173,8 @@ class Report:
         self.headline = sc.headline(self.d, self.rows)
         self.tables = _tables(self.d, self.rows)
         self._figs: list[tuple[figures.Figure, dict[str, bytes]]] | None = None
+        self.clip = clips.study_clip(self.d)
+        self._video: tuple[Path | None, str] | None = None
 
     def write_assets(self, folder: Path) -> list[tuple[figures.Figure, dict[str, bytes]]]:
         """figures/*.svg|png and tables/*.csv under ``folder``."""
@@ -186,7 +190,28 @@ class Report:
             human_table(name, df, self.d.sweep, self.d.skip_s).to_csv(tdir / f"{name}.csv", index=False)
         return self._figs
 
+    def video(self, folder: Path) -> tuple[Path | None, str]:
+        """(the clip's video under ``folder``/animation/, or None; why there is none)."""
+        if self._video is None:
+            if self.clip is None:
+                self._video = (None, "no run of this study recorded its motion ([record] motion; on by default "
+                                     f"for runs up to {MOTION_DEFAULT_MAX_S:g} s)")
+            else:
+                try:
+                    self._video = (clips.render(self.out_dir, self.clip, folder), "")
+                except (animation.AnimationError, OSError, RuntimeError) as e:
+                    self._video = (None, f"the animation could not be written: {e}")
+        return self._video
+
     # -- HTML ------------------------------------------------------------------------------------
+    def _animation_html(self, folder: Path) -> str:
+        path, why = self.video(folder)
+        head = "<section id='animation'><h2>The quadruped, animated</h2>"
+        if path is None:
+            return head + f"<p class='small'>No animation: {html.escape(why)}.</p></section>"
+        href = path.relative_to(folder).as_posix()
+        return head + clips.player(path, self.clip, "anim-" + self.clip.name, href) + "</section>"
+
     def _headline_html(self) -> str:
         h = self.headline
         st = h.study
@@ -270,8 +295,8 @@ class Report:
                 f"<code>{html.escape(str(self.out_dir))}</code>"
                 + (("; " + ", ".join(f"{html.escape(k)} {html.escape(str(v))}" for k, v in versions.items()))
                    if isinstance(versions, dict) else "") + ".</p>")
-        body = (self._headline_html() + self._scorecard_html() + self._figures_html(figs) + self._tables_html()
-                + foot)
+        body = (self._headline_html() + self._animation_html(folder) + self._scorecard_html()
+                + self._figures_html(figs) + self._tables_html() + foot)
         return H.page(f"{self.d.name}: cosim report", body)
 
     # -- Markdown --------------------------------------------------------------------------------
@@ -297,6 +322,9 @@ class Report:
         lines += ["", "## Figures", "", "| # | figure | paper | files |", "|---|---|---|---|"]
         for k, (f, _) in enumerate(figs, 1):
             lines.append(f"| {k} | {f.title} | {f.paper} | [SVG](figures/{f.name}.svg), [PNG](figures/{f.name}.png) |")
+        path, why = self.video(folder)
+        lines += ["", "## The quadruped, animated", "",
+                  f"[{self.clip.caption}]({path.relative_to(folder).as_posix()}) (WebM)" if path else f"No animation: {why}."]
         lines += ["", "Tables as CSV: " + ", ".join(f"[{n}](tables/{n}.csv)" for n in self.tables
                                                      if n != "paper_vs_ours"), ""]
         return "\n".join(lines)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .paper import NOT_MEASURED, QUANTITIES, VERDICTS
+from .paper import GAIT_DELTA_13, NOT_MEASURED, QUANTITIES, VERDICTS
 from .paths import project_root
 from .study import StudyError, deep_merge, parse_study
 
@@ -134,6 +134,30 @@ def combined_scorecard(folders: list[Path]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["quantity", "paper", "ours", "verdict", "study", "key"])
 
 
+def gaits_html(out: Path, folders: list[Path]) -> str:
+    """The paper's three gaits side by side: for each, the stretch of the reproduced studies that holds it
+    best (quadruped.clips.gait_clips), animated; a gait no run held is said so."""
+    from . import animation, clips
+    cells = []
+    for gait, found in clips.gait_clips(folders).items():
+        head = f"<h3>{html.escape(gait.capitalize())} <span class='small'>(paper Δ13 = {GAIT_DELTA_13[gait]} rad)</span></h3>"
+        if found is None:
+            cells.append(f"<div class='gait'>{head}<p class='small'>No settled {gait} in these studies' runs (or none "
+                         f"recorded its motion).</p></div>")
+            continue
+        folder, clip = found
+        try:
+            path = clips.render(folder, clip, out)
+        except (animation.AnimationError, OSError, RuntimeError) as e:
+            cells.append(f"<div class='gait'>{head}<p class='small'>The animation could not be written: "
+                         f"{html.escape(str(e))}.</p></div>")
+            continue
+        cells.append(f"<div class='gait'>{head}"
+                     + clips.player(path, clip, f"gait-{gait}", path.relative_to(out).as_posix()) + "</div>")
+    return ("<section id='gaits'><h2>The gaits, side by side</h2><div class='gaits'>" + "".join(cells)
+            + "</div></section>")
+
+
 def write_reproduction_report(out: Path, results: list[StudyResult], quick: bool, setting: Path | None) -> Path:
     """OUT/report.html: the combined scorecard first, then each study's report (and OUT/index.html)."""
     from . import html as H
@@ -157,6 +181,7 @@ def write_reproduction_report(out: Path, results: list[StudyResult], quick: bool
             f"{H.table(show, 't score')}<p class='small'>One row per quantity and study that measures it; "
             f"verdicts and tolerances as in each study's report (quadruped/paper.py TARGETS). CSV: "
             f"<a href='scorecard.csv'>scorecard.csv</a></p></section>"
+            + gaits_html(out, [r.folder for r in results]) +
             f"<section id='studies'><h2>Studies</h2><ul>{runs}</ul><p>All the studies' headlines: "
             f"<a href='index.html'>index.html</a>.</p></section>")
     path = out / "report.html"

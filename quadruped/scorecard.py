@@ -257,8 +257,9 @@ def free_run_outcomes(d: StudyData) -> list[dict]:
         o["landings"] = len(ev)
         o["last"] = float(ev["delta_13"].iloc[-1]) if len(ev) else float("nan")
         if s is not None:   # judged_summary's numbers: the tables show the same
+            n_after = int(s["landings_limb3"])
             o.update(value=float(s["delta_13"]), spread=float(s["spread"]), settled=bool(s["converged"]),
-                     landings_after_skip=int(s["landings_limb3"]), strides=int(s["strides_judged"]),
+                     landings_after_skip=n_after, strides=int(s.get("strides_judged", min(n_after, d.n_strides))),
                      gait=str(s["gait"]))
         else:
             o.update(value=float("nan"), spread=float("nan"), settled=False, landings_after_skip=0, strides=0,

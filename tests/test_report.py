@@ -12,7 +12,7 @@ from quadruped import paper
 from quadruped.analysis import gait_label
 from quadruped import scorecard as sc
 from quadruped.cli import main
-from quadruped.report import human_table, tables, write_report
+from quadruped.report import _tables as tables_of, human_table, tables, write_report
 
 from report_data import quick_results
 
@@ -46,15 +46,17 @@ def rows_by_key(d):
     return {r.key: r for r in sc.score(d)}
 
 
-def single_run(delta13, initial=3.1, rid="r1", duration=30.0):
-    """A free run whose RH landings follow ``delta13`` (one landing every 0.4 s)."""
+def single_run(delta13, initial=3.1, rid="r1", duration=30.0, status="ok", reason="completed"):
+    """A free run whose RH landings follow ``delta13`` (one landing every 0.4 s), the other limbs landing with
+    it in a symmetric gait (Δ12 = Δ34 = π, every duty factor 0.75)."""
     t = np.arange(len(delta13)) * 0.4 + 0.4
-    ev = pd.DataFrame({"run_id": rid, "limb": 3, "t": t, "delta_13": delta13,
-                       "t_prev_land": t - 0.4, "t_prev_liftoff": t - 0.1})
-    runs = pd.DataFrame([{"run_id": rid, "status": "ok", "reason": "completed", "initial_delta_13": initial,
+    ev = pd.concat([pd.DataFrame({"run_id": rid, "limb": limb, "t": t + lag, "delta_13": delta13,
+                                  "delta_12": np.pi, "delta_34": np.pi,
+                                  "t_prev_land": t + lag - 0.4, "t_prev_liftoff": t + lag - 0.1})
+                    for limb, lag in ((1, 0.0), (2, 0.2), (3, 0.0), (4, 0.2))], ignore_index=True)
+    runs = pd.DataFrame([{"run_id": rid, "status": status, "reason": reason, "initial_delta_13": initial,
                           "sim_time_s": duration, "sweep_parameter": "", "clamp_target_delta_13": None}])
-    from quadruped.analysis import gait_summary
-    return runs, ev, gait_summary(ev, 10, 0.05)
+    return runs, ev, sc.judged_summary(ev, 10, 0.05, 0.0)
 
 
 def test_a_settled_trot_is_within_tolerance_with_its_number():
@@ -63,7 +65,8 @@ def test_a_settled_trot_is_within_tolerance_with_its_number():
     assert r["trot_delta_13"].verdict == paper.WITHIN and "3.09" in r["trot_delta_13"].ours
     assert r["walk_delta_13"].verdict == paper.NOT_MEASURED
     h = sc.headline(data(runs, ev, summ))
-    assert any("settles at Δ13 = 3.09 rad: trot (paper 3.1)" in s for s in h.findings), h.findings
+    assert any("settles at Δ13 = 3.090 rad (spread 0.000 rad over the last 10 RH strides): trot (paper 3.1)" in s
+               for s in h.findings), h.findings
 
 
 def test_an_unsettled_run_is_unsettled_with_value_and_spread_not_not_observed():
@@ -75,6 +78,59 @@ def test_an_unsettled_run_is_unsettled_with_value_and_spread_not_not_observed():
     assert re.search(r"3\.1\d\d rad, not yet settled after 6 s \(spread 0\.0\d+ rad over the last 10 strides\)",
                      r.ours), r.ours
     assert "not observed" not in " ".join(x.ours for x in sc.score(d))
+
+
+@pytest.mark.parametrize("case", ["within", "outside", "left its gait", "too short", "wanders", "fell"])
+def test_the_verdict_answers_the_question_in_words(case):
+    """The first line of a single run's report: the gait reached and its settled Δ13 against the paper's
+    value ± tolerance, or why there is no verdict."""
+    settle = lambda end: np.r_[np.linspace(2.9, end, 20), np.full(15, end)]   # noqa: E731
+    runs, ev, summ = {
+        "within": lambda: single_run(settle(3.09)),
+        "outside": lambda: single_run(settle(3.40)),
+        "left its gait": lambda: single_run(settle(3.09), initial=2.7),
+        "too short": lambda: single_run(np.full(8, 3.12), duration=3.4),
+        "wanders": lambda: single_run(3.128 + 0.08 * np.sin(np.arange(30)), duration=12.0),
+        "fell": lambda: single_run(np.full(12, 3.1), status="failed", reason="fall: body height 0.04 m at t = 5 s"),
+    }[case]()
+    h = sc.headline(data(runs, ev, summ))
+    expected = {
+        "within": (paper.WITHIN, "Trot reached and settled at Δ13 = 3.090 rad (spread 0.000 rad over the last 10 RH "
+                                 "strides), within the paper's 3.1 ± 0.15 rad."),
+        "outside": (paper.OUTSIDE, "Trot reached and settled at Δ13 = 3.400 rad (spread 0.000 rad over the last 10 "
+                                   "RH strides), 0.30 rad above, outside the paper's 3.1 ± 0.15 rad."),
+        "left its gait": (paper.WITHIN, "Trot reached and settled at Δ13 = 3.090 rad (spread 0.000 rad over the last "
+                                        "10 RH strides), having started at the paper's walk (Δ13₀ = 2.70), within the "
+                                        "paper's 3.1 ± 0.15 rad."),
+        "too short": (paper.UNSETTLED, "Not settled after 3.4 s (only 8 RH landings after 0 s, the rule needs 10): "
+                                       "Δ13 ≈ 3.120 rad, near the paper's trot (3.1); no verdict."),
+        "wanders": (paper.UNSETTLED, None),
+        "fell": (sc.FELL, "The run ended early, at t = 30 s: fall: body height 0.04 m at t = 5 s."),
+    }[case]
+    assert h.verdict_kind == expected[0], h.verdict
+    if expected[1]:
+        assert h.verdict == expected[1]
+    else:
+        assert re.fullmatch(r"Not settled after 12 s \(spread 0\.0[5-9]\d rad over the last 10 RH strides, the rule "
+                            r"allows 0\.05\): Δ13 ≈ 3\.1\d\d rad, near the paper's trot \(3\.1\); no verdict\.",
+                            h.verdict), h.verdict
+
+
+def test_a_short_run_has_its_numbers_in_the_table_as_in_the_headline():
+    """Fewer RH landings than the rule needs: the gait table still gives Δ13 and the spread over those there
+    are, the strides judged, and the headline quotes the same numbers."""
+    runs, ev, summ = single_run(np.r_[3.05, 3.10, 3.15, 3.12, 3.11, 3.13, 3.12, 3.14], duration=3.4)
+    d = data(runs, ev, summ)
+    s = summ.iloc[0]
+    assert not s["converged"] and s["gait"] == "unsettled" and s["strides_judged"] == 8 == s["landings_limb3"]
+    assert s["delta_13"] == pytest.approx(3.1149, abs=1e-3) and s["spread"] == pytest.approx(0.0649, abs=1e-3)
+    h = human_table("gait", tables_of(d)["gait"], skip_s=3.0)
+    assert h["Δ13 (rad)"].iloc[0] == s["delta_13"] and h["spread (rad)"].iloc[0] == s["spread"]
+    assert h["RH landings after 3 s"].iloc[0] == 8 and h["strides judged"].iloc[0] == 8
+    head = sc.headline(d)
+    assert f"Δ13 ≈ {s['delta_13']:.3f} rad" in head.verdict
+    assert any(f"reaches Δ13 {s['delta_13']:.3f} rad" in x and f"spread {s['spread']:.3f} rad" in x
+               for x in head.findings), head.findings
 
 
 def test_a_start_that_leaves_its_gait_is_outside():
@@ -157,29 +213,39 @@ def test_every_paper_quantity_has_a_target_and_a_row():
 
 # ---- the report of a real quick run ---------------------------------------------------------
 
-def img_srcs(html):
-    return re.findall(r"<img [^>]*src='([^']+)'", html)
+def inline_svgs(html):
+    return re.findall(r"<svg [^>]*class='fig'[^>]*>", html)
 
 
 def test_report_order_headline_scorecard_figures_tables(trot):
     html = write_report(trot).read_text()
-    pos = [html.index(f"id='{k}'") for k in ("headline", "scorecard", "figures", "tables")]
+    pos = [html.index(f"id='{k}'") for k in ("headline", "animation", "scorecard", "figures", "tables")]
     assert pos == sorted(pos)
     head = html[pos[0]:pos[1]]
     for s in ("trot", "studies/trot.toml", "single", "quick", "git commit", "PhaseResetCPG.fmu", "1 run: 1 ok, 0 failed"):
         assert s in head, s
-    # the quick trot run is judged unsettled, with its number, never "not observed"
-    assert "not yet settled after 6 s" in head and "not observed" not in html
-    score = html[pos[1]:pos[2]]
+    # the question is the variant's, with its duration as configured
+    assert "does Δ13 settle, and at the paper&#x27;s trot?" in head and "30 s" not in head
+    assert re.search(r"<dt>duration</dt><dd>10 s</dd>", head)
+    # the quick trot is long enough for its settling rule: the card opens with the verdict, its numbers the table's
+    g = tables(trot)["gait"].iloc[0]
+    assert g["converged"] and g["gait"] == "trot" and g["strides_judged"] == 10 and g["landings_limb3"] >= 10
+    verdict = re.search(r"<p class='answer' id='verdict'>(.*?)</p>", head).group(1)
+    assert "within tolerance" in verdict
+    assert (f"Trot reached and settled at Δ13 = {g['delta_13']:.3f} rad (spread {g['spread']:.3f} rad over the "
+            f"last 10 RH strides), within the paper&#x27;s 3.1 ± 0.15 rad.") in verdict, verdict
+    assert head.index("id='verdict'") < head.index("question")      # the answer before the details
+    score = html[pos[2]:pos[3]]
     row = re.search(r"<tr><td>Trot Δ13</td>.*?</tr>", score).group(0)
-    assert "unsettled" in row and re.search(r"\d\.\d{3} rad", row), row
-    assert len(img_srcs(html)) >= 2 and all(s.startswith("data:image/png;base64,") for s in img_srcs(html))
+    assert "within tolerance" in row and f"{g['delta_13']:.3f} rad" in row, row
+    # figures inline as SVG (their text scales), the PNG only as a file
+    assert len(inline_svgs(html)) >= 2 and "data:image/png" not in html and "<img " not in html
 
 
 def test_tables_have_human_headers_and_csv_files(trot):
     html = write_report(trot).read_text()
     headers = re.findall(r"<th>([^<]*)</th>", html)
-    for h in ("Δ13 (rad)", "simulated time (s)", "landings of RH", "run"):
+    for h in ("Δ13 (rad)", "spread (rad)", "simulated time (s)", "RH landings after 3 s", "strides judged", "run"):
         assert h in headers, (h, headers)
     for raw in ("run_id", "sim_time_s", "landings_limb3", "delta_13", "mean_speed_m_s"):
         assert raw not in headers
@@ -187,7 +253,10 @@ def test_tables_have_human_headers_and_csv_files(trot):
         df = pd.read_csv(trot / "tables" / f"{name}.csv")
         assert len(df) >= 1
     gait = pd.read_csv(trot / "tables" / "gait.csv")
-    assert {"run", "Δ13 (rad)", "landings of RH"} <= set(gait.columns)
+    assert {"run", "Δ13 (rad)", "spread (rad)", "RH landings after 3 s", "strides judged"} <= set(gait.columns)
+    assert gait[["Δ13 (rad)", "spread (rad)"]].notna().all().all()     # filled, as the headline quotes them
+    # one run's table reads down: a (column, value) row each, so that it fits a narrow window
+    assert "<table class='t record'>" in html
     assert gait["run"].iloc[0] == tables(trot)["runs"]["run_id"].iloc[0]     # full ids in the CSV
     score = pd.read_csv(trot / "tables" / "scorecard.csv")
     assert list(score.columns[:4]) == ["quantity", "paper", "ours", "verdict"] and len(score) == 9
@@ -196,7 +265,14 @@ def test_tables_have_human_headers_and_csv_files(trot):
 def test_every_figure_is_also_svg_and_png(trot):
     html = write_report(trot).read_text()
     names = re.findall(r"href='figures/([^']+)\.svg'", html)
-    assert len(names) == len(img_srcs(html)) >= 2
+    assert len(names) == len(inline_svgs(html)) >= 2
+    # several SVGs on one page share no id: each figure's are prefixed with its number
+    ids = re.findall(r'\bid="([^"]+)"', html)
+    assert len(ids) == len(set(ids)) > 50
+    refs = set(re.findall(r'(?:href="#|url\(#)([^")]+)', html))
+    assert refs and refs <= set(ids)
+    for tag in inline_svgs(html):   # sized by the page, never wider than drawn
+        assert "viewBox=" in tag and " width=" not in tag and "max-width:" in tag, tag
     for n in names:
         svg = (trot / "figures" / f"{n}.svg").read_text()
         png = (trot / "figures" / f"{n}.png").read_bytes()
@@ -225,7 +301,8 @@ def test_cli_markdown_summary(trot, capsys):
     md = (trot / "report.md").read_text()
     assert md.startswith("# trot") and "## Scorecard" in md and "| quantity | paper | ours | verdict |" in md
     assert "## Figures" in md and "figures/delta13_vs_time.svg" in md
-    assert "**unsettled**" in md
+    assert md.splitlines()[2].startswith("**within tolerance**: Trot reached and settled at Δ13 = ")
+    assert "](animation/run_end.webm) (WebM)" in md
     for link in re.findall(r"\]\(((?:figures|tables)/[^)]+)\)", md):
         assert (trot / link).is_file(), link
 
@@ -241,7 +318,7 @@ def test_cli_index_of_many_studies(trot, fig7, capsys):
     for name in ("trot", "fig7_return_maps"):
         assert f"href='{name}/report.html'" in index and (root / name / "report.html").is_file()
     assert "not_a_study" not in index
-    assert "unsettled" in index and "not measured" in index
+    assert "within tolerance" in index and "not measured" in index   # the quick trot settles
     assert index.count("class='card study'") == len([p for p in root.iterdir() if (p / "manifest.json").is_file()])
     assert main(["report", str(root), "--format", "md"]) == 0
     md = (root / "index.md").read_text()

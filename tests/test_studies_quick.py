@@ -54,7 +54,7 @@ def test_quick_study_runs_and_reports(name, quick_results):
     pos = [html.index(f"id='{k}'") for k in ("headline", "scorecard", "figures", "tables")]
     assert pos == sorted(pos)
     figs = re.findall(r"href='figures/([^']+)\.svg'", html)
-    assert html.count("<img ") == len(figs) >= 2
+    assert html.count("class='fig'") == len(figs) >= 2 and "<img " not in html   # inline SVG
     assert all((tmp_path / "figures" / f"{f}.{x}").is_file() for f in figs for x in ("svg", "png"))
     score = pd.read_csv(tmp_path / "tables" / "scorecard.csv")
     assert len(score) == 9 + (study.kind == "nested") and score["verdict"].isin(
