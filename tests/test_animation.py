@@ -69,3 +69,74 @@ def test_an_empty_window_is_refused(motion):
         animation.window(ts, 1.0, 0.5, 50)
     with pytest.raises(animation.AnimationError, match="no motion"):
         animation.window(ts.iloc[:0], None, None, 50)
+
+
+# ---- the animation in the reports (quadruped.clips) ---------------------------------------------
+
+@pytest.fixture(scope="module")
+def trot(tmp_path_factory):
+    from report_data import quick_results
+    return quick_results("trot", tmp_path_factory)
+
+
+def test_a_single_runs_report_animates_its_last_two_seconds_once(trot, tmp_path):
+    import re
+    from quadruped import clips, scorecard
+    d = scorecard.load(trot)
+    clip = clips.study_clip(d)
+    t_end = float(d.runs["sim_time_s"].iloc[0])
+    assert clip.run_id == d.runs["run_id"].iloc[0] and (clip.t_from, clip.t_to) == (t_end - 2.0, t_end)
+    assert clip.title == "trot" and "Δ13 3.0" in clip.caption
+    path = clips.render(trot, clip, tmp_path)
+    assert path == tmp_path / "animation" / "run_end.webm" and path.stat().st_size > 10_000
+    # rendered once: the same run, window and renderer reuse the file; another window renders anew
+    stamp = path.stat().st_mtime_ns
+    assert clips.render(trot, clip, tmp_path).stat().st_mtime_ns == stamp
+    from dataclasses import replace
+    clips.render(trot, replace(clip, t_from=clip.t_to - 1.0), tmp_path)
+    assert path.stat().st_mtime_ns != stamp
+    html = clips.player(path, clip, "anim-x", "animation/run_end.webm")
+    src = re.search(r"<video id='anim-x' src='([^']+)'", html).group(1)
+    import base64
+    assert base64.b64decode(src.split(",", 1)[1]) == path.read_bytes()      # embedded: the page needs nothing beside it
+    assert "playbackRate=1" in html and "playbackRate=0.25" in html and "href='animation/run_end.webm'" in html
+
+
+def test_motion_is_recorded_by_default_for_short_runs_only(tmp_path):
+    def observers(duration, motion=None):
+        study = {"study": {"name": "m", "kind": "single", "duration_s": duration}, "initial": {"delta_13": 3.1},
+                 "record": {"timeseries": []} | ({} if motion is None else {"motion": motion})}
+        (tmp_path / "m.toml").write_text(tomli_w.dumps(study))
+        return [o.type for o in load_study(tmp_path / "m.toml").runs()[0].observers]
+    rec = "quadruped.recorders:MotionRecorder"
+    assert rec in observers(150.0) and rec not in observers(150.1)
+    assert rec not in observers(10.0, motion=False) and rec in observers(200.0, motion=True)
+
+
+def test_a_report_without_motion_says_why(tmp_path):
+    from quadruped import clips, scorecard
+    from quadruped.report import write_report
+    study = {"study": {"name": "nomotion", "kind": "single", "duration_s": 1.0},
+             "controller": {"parameters": {"ramp_time": 0.5}}, "initial": {"delta_13": 3.1},
+             "record": {"motion": False, "timeseries": []}}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(study))
+    run_study(load_study(tmp_path / "s.toml"), tmp_path / "out", progress=False, serial=True)
+    assert clips.study_clip(scorecard.load(tmp_path / "out")) is None
+    html = write_report(tmp_path / "out").read_text()
+    assert "<video" not in html and not (tmp_path / "out" / "animation").exists()
+    assert "No animation: no run of this study recorded its motion ([record] motion; on by default for runs up " \
+           "to 150 s)." in html
+
+
+def test_the_reproduction_shows_each_gait_a_study_held(trot, tmp_path):
+    from quadruped import clips
+    from quadruped.reproduce import gaits_html
+    found = clips.gait_clips([trot, tmp_path / "not_a_study"])
+    assert set(found) == {"trot", "walk", "pace"}
+    folder, clip = found["trot"]
+    assert folder == trot and clip.title == "trot"
+    assert found["walk"] is None and found["pace"] is None
+    html = gaits_html(tmp_path, [trot])
+    assert html.count("<video ") == 1 and (tmp_path / "animation" / "trot.webm").is_file()
+    assert "No settled walk" in html and "No settled pace" in html
+    assert html.index("Trot") < html.index("Walk") < html.index("Pace")      # side by side, in the paper's order

@@ -40,6 +40,9 @@ class PageReport:
     screenshot: bytes = b""
     title: str = ""
     text: str = ""                         # document.body.innerText
+    svgs: list[float] = field(default_factory=list)      # the rendered width (px) of every inline svg.fig
+    scrolled: list[dict] = field(default_factory=list)   # .wrap boxes whose content is wider than they are
+    extra: object = None                   # what ``script`` returned (JSON), if one was given
 
 
 class CDP:
@@ -108,6 +111,10 @@ CHECK_JS = """
                                              naturalHeight: i.naturalHeight, complete: i.complete})),
     scroll_width: document.documentElement.scrollWidth,
     client_width: document.documentElement.clientWidth,
+    svgs: [...document.querySelectorAll('svg.fig')].map(s => s.getBoundingClientRect().width),
+    scrolled: [...document.querySelectorAll('.wrap')].filter(w => w.scrollWidth > w.clientWidth + 1)
+      .map(w => ({id: (w.closest('[id]') || {}).id || '', scroll: w.scrollWidth, client: w.clientWidth,
+                  head: (w.previousElementSibling || {}).textContent || ''})),
     title: document.title,
     text: document.body ? document.body.innerText : ""});
 })()
@@ -115,7 +122,9 @@ CHECK_JS = """
 
 
 def inspect_page(url: str, width: int = 1280, height: int = 900, timeout: float = 90,
-                 chromium: str | None = None, log: Path | None = None) -> PageReport:
+                 chromium: str | None = None, log: Path | None = None, script: str | None = None) -> PageReport:
+    """Load ``url`` at ``width`` px and report what a person would see; ``script``, an expression that
+    evaluates (or resolves) to a JSON string, runs after the checks and its value is ``extra``."""
     exe = chromium or chromium_path()
     if not exe:
         raise FileNotFoundError("chromium is not installed")
@@ -149,6 +158,13 @@ def inspect_page(url: str, width: int = 1280, height: int = 900, timeout: float 
         if "exceptionDetails" in r:
             raise RuntimeError(f"page script failed: {r['exceptionDetails']}")
         res = json.loads(r["result"]["value"])
+        extra = None
+        if script:
+            x = cdp.call("Runtime.evaluate", {"expression": script, "awaitPromise": True, "returnByValue": True,
+                                              "userGesture": True}, session=session, timeout=timeout)
+            if "exceptionDetails" in x:
+                raise RuntimeError(f"page script failed: {x['exceptionDetails']}")
+            extra = json.loads(x["result"]["value"])
         metrics = cdp.call("Page.getLayoutMetrics", session=session)
         size = metrics.get("cssContentSize") or metrics.get("contentSize")
         shot = cdp.call("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True,
@@ -161,7 +177,8 @@ def inspect_page(url: str, width: int = 1280, height: int = 900, timeout: float 
         except Exception:
             pass
         return PageReport(res["images"], int(res["scroll_width"]), int(res["client_width"]),
-                          _console_errors(cdp.events), base64.b64decode(shot["data"]), res["title"], res["text"])
+                          _console_errors(cdp.events), base64.b64decode(shot["data"]), res["title"], res["text"],
+                          res["svgs"], res["scrolled"], extra)
     finally:
         if cdp is not None:
             try:
