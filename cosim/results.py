@@ -26,6 +26,7 @@ import platform
 import socket
 import subprocess
 import tempfile
+import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -47,11 +48,32 @@ def is_transient(reason: str) -> bool:
     return str(reason).split(":", 1)[0].strip() in TRANSIENT_REASONS
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux says it (/proc/self/status)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    with _UMASK_LOCK:  # elsewhere: set and restore it (os.umask has no read-only form)
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
+
+
+_UMASK_LOCK = threading.Lock()
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write to a temporary name and rename. mkstemp creates the file 0600; it gets the mode a plain
+    open() would have given it (0666 less the umask: 0644 usually), so that results are readable by the
+    group as the reports are."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), 0o666 & ~_umask())
             f.write(data)
         os.replace(tmp, path)
     except BaseException:
@@ -272,6 +294,15 @@ def read_manifest(out_dir: str | Path) -> dict:
     if not isinstance(man, dict) or not isinstance(man.get("runs"), list) or "study" not in man:
         raise ResultsError(f"{p}: not a cosim manifest (no 'study' and 'runs'); move it away, or use another --out")
     return man
+
+
+def study_folders(root: str | Path) -> list[Path]:
+    """The results folders (with a manifest.json) directly under ``root``, by name: a folder of studies
+    such as ``cosim reproduce`` writes."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / MANIFEST).is_file())
 
 
 def check_out_dir(out_dir: Path) -> None:

@@ -23,14 +23,26 @@ def close_matches(name: str, candidates: Iterable[str], n: int = 3) -> list[str]
     return (folded + near)[:n]
 
 
+def did_you_mean(name: str, candidates: Iterable[str]) -> str:
+    """" (did you mean 'X'?)" for the closest candidates, or ""."""
+    best = close_matches(name, candidates)
+    return f" (did you mean {' or '.join(repr(b) for b in best)}?)" if best else ""
+
+
+def shortlist(name: str, candidates: Iterable[str], shown: int = SHOWN) -> str:
+    """"a, b, ..., … (N more)": at most ``shown`` of the candidates, the ones closest to ``name`` first,
+    then the others sorted."""
+    cands = sorted(dict.fromkeys(candidates))
+    best = close_matches(name, cands)
+    listed = best + [c for c in cands if c not in best]
+    more = len(listed) - shown
+    return ", ".join(listed[:shown]) + (f", … ({more} more)" if more > 0 else "")
+
+
 def unknown(kind: str, name: str, candidates: Iterable[str], shown: int = SHOWN) -> str:
     """"unknown KIND 'NAME' (did you mean 'X'?); valid: a, b, ... (N more)" with at most ``shown``
     valid names, the closest ones first."""
     cands = sorted(dict.fromkeys(candidates))
-    best = close_matches(name, cands)
-    hint = f" (did you mean {' or '.join(repr(b) for b in best)}?)" if best else ""
-    listed = best + [c for c in cands if c not in best]
-    more = len(listed) - shown
-    tail = f", … ({more} more)" if more > 0 else ""
-    return f"unknown {kind} '{name}'{hint}; valid: {', '.join(listed[:shown])}{tail}" if cands else \
-        f"unknown {kind} '{name}' (there are none)"
+    if not cands:
+        return f"unknown {kind} '{name}' (there are none)"
+    return f"unknown {kind} '{name}'{did_you_mean(name, cands)}; valid: {shortlist(name, cands, shown)}"

@@ -3,12 +3,14 @@
 Exit codes (README): 0 success (every run ok); 1 internal error (a bug: please report it);
 2 bad input or refused (a study, FMU, option or output folder, named in the message);
 3 the study completed but some runs failed (their reasons are in runs.parquet and `cosim status`);
-4 an FMU does not conform to the contract (`cosim inspect --contract`); 130 interrupted.
+4 an FMU does not conform to the contract (`cosim inspect FMU --contract quadruped-controller`);
+130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -21,23 +23,50 @@ class CliError(CosimError):
     """Bad use of the command line (an option, a combination of options)."""
 
 
-def _out_dir(study_path: Path, out: str | None, quick: bool) -> Path:
+def _out_dir(study_path: Path, out: str | None, quick: bool, overrides: dict | None = None) -> Path:
+    """--out, else results/<study>[-quick]; a study with command-line overrides gets a folder of its own
+    (results/<study>[-quick]-set-<hash of the overrides>), never the folder of the file's values."""
     if out:
         return Path(out)
-    return Path("results") / (study_path.stem + ("-quick" if quick else ""))
+    name = study_path.stem + ("-quick" if quick else "")
+    if overrides:
+        from cosim.identity import digest
+        name += f"-set-{digest(overrides, 8)}"
+    return Path("results") / name
+
+
+def _overrides(a, cmd: str) -> list:
+    """The command line's --set, --duration and --step-size (quadruped.study.overrides)."""
+    from .study.overrides import from_options
+    try:
+        return from_options(a.set, a.duration, a.step_size)
+    except ValueError as e:
+        raise CliError(f"{cmd}: {e}") from None
+
+
+def _load(a, cmd: str):
+    from .ssp import is_ssp_file
+    from .study import load_study
+    overrides = _overrides(a, cmd)
+    if overrides and is_ssp_file(a.study):
+        raise CliError(f"{cmd} {a.study}: an SSP file's values are its own; --set, --duration and --step-size "
+                       f"apply to study files")
+    return load_study(a.study, quick=a.quick, allow_long=a.allow_long, overrides=overrides)
 
 
 def cmd_run(a) -> int:
     from cosim.batch import check_options
     from .runs import prestart, print_warnings, run_study_outcome, validate
-    from .study import load_study
     from .ssp import is_ssp_file
     check_options(a.workers, a.scheduler, a.timeout)
-    if is_ssp_file(a.study):
+    if is_ssp_file(a.study) and not _overrides(a, "run"):
         return _run_ssp(a)
-    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    study = _load(a, "run")
     print_warnings(study)
-    out = _out_dir(Path(a.study), a.out, a.quick)
+    out = _out_dir(Path(a.study), a.out, a.quick, study.overrides)
+    if study.overrides:
+        print(f"cosim: overrides: {', '.join(f'{k}={v}' for k, v in study.overrides.items())} (into {out})",
+              file=sys.stderr)
     local = 1 if (a.serial or a.scheduler or a.dask) else min(a.workers or os.cpu_count() or 1, len(study.runs()))
     prestart(study, local)  # the run processes import while the study is validated and planned
     validate(study)
@@ -111,14 +140,13 @@ def _calibrate(study, out: Path, a) -> int:
 def cmd_validate(a) -> int:
     from .runs import print_warnings, validate
     from .ssp import is_ssp_file
-    from .study import load_study
-    if is_ssp_file(a.study):
+    if is_ssp_file(a.study) and not _overrides(a, "validate"):
         (r,) = _ssp_batch_checked(a, "validate").runs
         c = r.config
         units = ", ".join(f"{u.name} {Path(u.fmu).name}" for u in c.units)
         print(f"{a.study}: valid (SSP 1.0, 1 run: {c.steps} steps of {c.step_size_s:g} s, {c.scheme}; {units})")
         return EXIT_OK
-    study = load_study(a.study, quick=a.quick, allow_long=a.allow_long)
+    study = _load(a, "validate")
     print_warnings(study)
     ids = validate(study)
     units = ", ".join(f"{n} {u.fmu_path or u.type}" for n, u in study.system.units.items())
@@ -206,7 +234,9 @@ def cmd_fmu_build(a) -> int:
     names = list(NAMES) if a.all else [a.name or "PhaseResetCPG"]
     for name in names:
         if name not in NAMES:
-            raise CliError(f"fmu build --name: unknown built-in {name!r}; built-ins: {', '.join(NAMES)}")
+            from cosim.suggest import did_you_mean
+            raise CliError(f"fmu build --name: unknown built-in {name!r}{did_you_mean(name, NAMES)}; built-ins: "
+                           f"{', '.join(NAMES)}")
     from .pythonfmu_shim import ShimError
     for name in names:
         try:
@@ -243,6 +273,11 @@ def cmd_status(a) -> int:
     d = Path(a.dir)
     if (d / "calibration.json").is_file():
         return _calibration_status(d)
+    if not (d / "manifest.json").exists():
+        from .folders import studies_status
+        rows = studies_status(d)
+        if rows:
+            return _studies_status(d, rows)
     st = status(d)
     runs = st["manifest"]["runs"]
     status = st["status"]
@@ -268,6 +303,21 @@ def cmd_status(a) -> int:
     return EXIT_OK if count["ok"] == len(runs) else EXIT_RUNS_FAILED
 
 
+def _studies_status(d: Path, rows: list) -> int:
+    """A folder of study folders (such as `cosim reproduce` writes): one line per study, and the worst
+    code of them: 0 when every study is done, 3 otherwise."""
+    w = max(len(r.name) for r in rows)
+    done = sum(1 for r in rows if r.state == "done")
+    print(f"{d}: {len(rows)} studies: {done} done" + "".join(
+        f", {n} {k}" for k in ("failed", "running", "pending", "not started", "unreadable")
+        if (n := sum(1 for r in rows if r.state == k))))
+    for r in rows:
+        print(f"  {r.name:<{w}}  {r.state:<11}  {r.detail}")
+    if done < len(rows):
+        print(f"  (`cosim status {d}/NAME` lists a study's runs and says whether they are current)")
+    return EXIT_OK if done == len(rows) else EXIT_RUNS_FAILED
+
+
 def _calibration_status(d: Path) -> int:
     from .identify import calibration_status
     st = calibration_status(d)
@@ -280,6 +330,33 @@ def _calibration_status(d: Path) -> int:
     for b in st["batches"]:
         print(f"  {b['name']}: {b['ok']} of {b['runs']} runs done" + (f", {b['failed']} failed" if b["failed"] else ""))
     return EXIT_OK if st["complete"] >= st["trials"] else EXIT_RUNS_FAILED
+
+
+def cmd_export(a) -> int:
+    from cosim.export import export_csv
+    tables = [t.strip() for t in a.tables.split(",") if t.strip()] if a.tables else None
+    res = export_csv(a.dir, a.out, tables)
+    for rid, why in res.left_out.items():
+        print(f"cosim: warning: run {rid} is {'not run yet' if why == 'not run' else f'incomplete ({why})'} and "
+              f"not exported; rerun the study to complete it", file=sys.stderr)
+    print(f"{len(res.files)} CSV file(s) of {res.runs} run(s) in {res.out}")
+    return EXIT_RUNS_FAILED if res.left_out else EXIT_OK
+
+
+def cmd_animate(a) -> int:
+    from .motion import check_window, pick_run
+    out = Path(a.output)
+    if out.suffix.lower() != ".webm":
+        raise CliError(f"animate -o {a.output}: the animation is a WebM video (VP9); give a .webm file")
+    rm = pick_run(a.dir, a.run)
+    check_window(rm, a.t_from, a.t_to)
+    from .animation import AnimationError, write_animation
+    try:
+        path = write_animation(rm.motion, out, rm.body_parameters, a.t_from, a.t_to, title=rm.title)
+    except AnimationError as e:
+        raise CliError(f"animate {a.dir} run {rm.run_id}: {e}") from None
+    print(path)
+    return EXIT_OK
 
 
 def cmd_report(a) -> int:
@@ -328,6 +405,17 @@ def cmd_reproduce(a) -> int:
     return EXIT_OK if all(r.ok == r.total for r in results) else EXIT_RUNS_FAILED
 
 
+def _override_options(r: argparse.ArgumentParser) -> None:
+    r.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="a value over the study file's, checked as the file's (repeatable): UNIT.PARAMETER "
+                        "(body.f=2.6, controller.T_st=0.28), a composite (system.knees=animal) or TABLE.FIELD "
+                        "(study.scheme=jacobi, record.motion=true); recorded in the manifest and the runs' identity")
+    r.add_argument("--duration", type=float, metavar="SECONDS", help="every run's duration (study.duration_s; "
+                   "single and grid studies), like fmpy's --stop-time")
+    r.add_argument("--step-size", type=float, metavar="SECONDS", help="the macro step h (study.step_size_s), like "
+                   "fmpy's --step-size")
+
+
 def _execution_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--no-progress", action="store_true", help="no progress output")
     g = r.add_mutually_exclusive_group()
@@ -344,9 +432,49 @@ def _execution_options(r: argparse.ArgumentParser) -> None:
                    "as timeouts and crashes are always retried)")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser whose errors name the choice or option probably meant (cosim.suggest)."""
+
+    def error(self, message: str):
+        from cosim.suggest import close_matches
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:
+            choices = re.findall(r"'([^']*)'", m.group(2))
+            near = close_matches(m.group(1), choices)
+            if near:
+                message += f"; did you mean {' or '.join(repr(n) for n in near)}?"
+        m = re.search(r"unrecognized arguments: (.*)", message)
+        if m:
+            options = {o for p in _parsers(self) for a in p._actions for o in a.option_strings}
+            for word in m.group(1).split():
+                near = close_matches(word.split("=")[0], options) if word.startswith("-") else []
+                if near:
+                    message += f"; {word}: did you mean {' or '.join(near)}?"
+        super().error(message)
+
+
+def _parsers(p: argparse.ArgumentParser):
+    yield p
+    for a in p._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sp in a.choices.values():
+                yield from _parsers(sp)
+
+
+def version() -> str:
+    """This distribution's name and version (the installed metadata, else the core's version)."""
+    from importlib import metadata
+    try:
+        return f"quadruped-cosim {metadata.version('quadruped-cosim')}"
+    except metadata.PackageNotFoundError:
+        from cosim import __version__
+        return f"quadruped-cosim {__version__}"
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
-                                "Exudyn body + controller FMU, studies, reports.")
+    p = Parser(prog="cosim", description="Co-simulation of the Aoi et al. (2011) quadruped: "
+               "Exudyn body + controller FMU, studies, reports.")
+    p.add_argument("--version", action="version", version=version(), help="print the version and exit")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a study file", description="Run a study; completed runs in the output "
                        "folder are kept and not recomputed.")
@@ -354,6 +482,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default results/<study>)")
     r.add_argument("--quick", action="store_true", help="use the study's [quick] variant")
     r.add_argument("--report", action="store_true", help="write report.html when done")
+    _override_options(r)
     _execution_options(r)
     r.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum "
                    "duration")
@@ -369,10 +498,11 @@ def parser() -> argparse.ArgumentParser:
                     "calibration's best.toml (the merged studies are written to OUT/studies/)")
     _execution_options(rr)
     rr.set_defaults(fn=cmd_reproduce)
-    st = sub.add_parser("status", help="done, failed and pending runs of an output folder",
+    st = sub.add_parser("status", help="done, failed and pending runs of an output folder (or of a folder of them)",
                         description="Compare an output folder with its manifest: which runs are done, failed "
-                                    "or still pending.")
-    st.add_argument("dir")
+                                    "or still pending. Given a folder of study folders (cosim reproduce's), one "
+                                    "line per study: done, failed, pending, running or not started.")
+    st.add_argument("dir", help="a study's output folder, or a folder of them")
     st.set_defaults(fn=cmd_status)
     v = sub.add_parser("validate", help="check a study without running it",
                        description="Parse the study, build/load the controller FMU, check every connection "
@@ -380,6 +510,7 @@ def parser() -> argparse.ArgumentParser:
     v.add_argument("study", help="study TOML file, or an SSP file (checked as `cosim run` would, short of running)")
     v.add_argument("--quick", action="store_true", help="check the [quick] variant")
     v.add_argument("--allow-long", action="store_true", help="allow runs longer than the documented maximum")
+    _override_options(v)
     v.set_defaults(fn=cmd_validate)
     i = sub.add_parser("inspect", help="list an FMU's variables, or an SSP file's contents",
                        description="Show an FMU's interface, or with --contract check it against a contract (exit "
@@ -435,6 +566,30 @@ def parser() -> argparse.ArgumentParser:
                          "table of figures)")
     rp.add_argument("--output", help="report path (default DIR/report.html, DIR/report.md, or DIR/index.html)")
     rp.set_defaults(fn=cmd_report)
+    e = sub.add_parser("export", help="write a results folder's tables as CSV files",
+                       description="Write the tables of every complete run of a results folder as CSV: "
+                                   "OUT/runs.csv (one row per run) and OUT/<run_id>/<table>.csv (events, timeseries, "
+                                   "motion, ...); the values read back equal to the Parquet files'.")
+    e.add_argument("dir", help="a study's output folder (with manifest.json)")
+    e.add_argument("--format", choices=["csv"], default="csv", help="csv (the default, and the only one so far)")
+    e.add_argument("--out", help="output folder (default DIR/csv)")
+    e.add_argument("--tables", metavar="NAME,...", help="only these tables (e.g. events,timeseries; runs for "
+                   "runs.csv); default: all")
+    e.set_defaults(fn=cmd_export)
+    an = sub.add_parser("animate", help="write the stick-figure animation of a run's recorded motion (WebM)",
+                        description="Draw a run's recorded motion (both bodies, the waist, the legs with hip, knee "
+                                    "and tip, each foot filled while in contact) and its footfall diagram, frame by "
+                                    "frame, as a WebM video that plays at real time. The run needs its motion "
+                                    "recorded ([record] motion, on by default for runs up to 150 s).")
+    an.add_argument("dir", help="a study's output folder")
+    an.add_argument("--run", metavar="ID", help="the run: its id (or a unique prefix) or its index; default: "
+                    "the folder's only run")
+    an.add_argument("--from", dest="t_from", type=float, metavar="T", help="start of the window (s; default: 2 s "
+                    "before its end)")
+    an.add_argument("--to", dest="t_to", type=float, metavar="T", help="end of the window (s; default: the end "
+                    "of the run)")
+    an.add_argument("-o", "--output", required=True, metavar="FILE.webm", help="the video to write")
+    an.set_defaults(fn=cmd_animate)
     return p
 
 

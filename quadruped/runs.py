@@ -22,6 +22,8 @@ def batch(study: Study) -> Batch:
     """The study's runs with their full identities, and what the manifest records about the study."""
     about = {"study_file": str(study.path), "study_text": study.text, "quick": study.quick, "kind": study.kind,
              "analysis": study.analysis()}
+    if study.overrides:  # the command line's --set, --duration, --step-size over the file
+        about["overrides"] = dict(study.overrides)
     if study.kind == "sensitivity":  # the samples' evaluations, with which runs make which metric
         from .identify import sensitivity_batch
         return sensitivity_batch(study, about)
@@ -65,7 +67,9 @@ def replan(manifest: dict):
     if manifest.get("ssp"):
         from .ssp import ssp_batch
         return ssp_batch(path).runs
-    return batch(load_study(path, quick=bool(manifest.get("quick")))).runs
+    from .study.overrides import from_record
+    return batch(load_study(path, quick=bool(manifest.get("quick")),
+                            overrides=from_record(manifest.get("overrides") or {}))).runs
 
 
 def status(out_dir: Path) -> dict:

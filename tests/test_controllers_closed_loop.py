@@ -16,7 +16,7 @@ from controllers.build import build_builtin
 from quadruped.analysis import circ_diff, circ_mean
 from quadruped.cli import main as cosim_main
 from quadruped.runs import run_study
-from quadruped.study import load_study
+from quadruped.study import StudyError, load_study
 
 
 def study_toml(fmu, f: float, delta0: float, duration: float, ramp_time: float = 1.0, extra: dict | None = None,
@@ -112,12 +112,14 @@ def test_unknown_parameter_for_a_swapped_controller_lists_its_parameters(tmp_pat
     p.write_text(study_toml("builtin:KuramotoCPG", 2.0, DELTA0, 0.01, extra={"K_1_2": 10.0}))
     assert cosim_main(["validate", str(p)]) == 2
     err = capsys.readouterr().err
-    assert "has no parameter 'K_1_2'" in err and str(p) in err
-    assert "its parameters are:" in err and "K_all" in err and "gait" in err
+    assert "has no parameter 'K_1_2'" in err and str(p) in err and "controller.parameters.K_1_2" in err
+    # a short list of the FMU's parameters (cosim.suggest), not all 44 of them on one line
+    line = next(line for line in err.splitlines() if "K_1_2" in line)
+    assert "its parameters are:" in line and "more)" in line and len(line) < 400, line
     assert (tmp_path / "fmus" / "KuramotoCPG.fmu").is_file()
-    store = run_study(load_study(p), tmp_path / "out", progress=False)
-    runs = store.read("runs")
-    assert runs.loc[0, "status"] == "failed" and "K_1_2" in runs.loc[0, "reason"]
+    # refused when the study is loaded, before anything runs (a run is never started with it)
+    with pytest.raises(StudyError, match="has no parameter 'K_1_2'"):
+        load_study(p)
     assert "K_all" in runs.loc[0, "reason"]
 
 
@@ -129,7 +131,7 @@ def test_quick_fig5_study_runs_with_each_controller(controller, tmp_path):
     from pathlib import Path
     from quadruped.analysis import circ_diff
     from quadruped.runs import run_study
-    from quadruped.study import load_study
+    from quadruped.study import StudyError, load_study
     src = Path(__file__).resolve().parent.parent / "studies" / "fig5_waist_stiffness.toml"
     text = src.read_text()
     assert 'fmu = "builtin:PhaseResetCPG"' in text

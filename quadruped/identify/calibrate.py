@@ -164,6 +164,8 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
         _check_calibration_folder(out_dir, study, plan, force, stream)
         about = {"study_file": str(study.path), "study_text": study.text, "quick": study.quick,
                  "kind": "calibrate", "analysis": study.analysis()}
+        if study.overrides:  # the command line's --set over the file
+            about["overrides"] = dict(study.overrides)
         write_json({"study": study.name, **about, "identity": _identity(study, plan),
                     "calibration": {"sampler": plan.sampler, "trials": plan.trials, "batch": plan.batch,
                                     "seed": plan.seed, "parameters": plan.space.names,

@@ -18,8 +18,9 @@ from cosim.config import RunConfig
 from ..paper import TWO_PI
 from .errors import StudyError
 from .registry import kinds
-from .schema import NUM, parse_study, whole_steps
-from .system import SystemDef, resolve_system, unit_names
+from . import overrides as O
+from .schema import NUM, _check_schema, parse_study, whole_steps
+from .system import SystemDef, check_parameter_names, check_run_parameter_names, resolve_system, unit_names
 
 #: Longest run accepted without ``--allow-long`` (simulated s): 6e6 steps at 0.1 ms, about 15 min of one
 #: core; a longer duration is usually a typo (and a time series of it may not fit in memory).
@@ -49,7 +50,10 @@ def _check_study_table(p: Path, data: dict) -> None:
     s = data["study"]
     known = kinds()
     if s.get("kind", "single") not in known:
-        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}; expected one of {', '.join(known)}")
+        from cosim.suggest import close_matches
+        near = close_matches(str(s.get("kind")), known)
+        hint = f" (did you mean {' or '.join(repr(n) for n in near)}?)" if near else ""
+        raise StudyError(p, "study.kind", f"unknown kind {s.get('kind')!r}{hint}; expected one of {', '.join(known)}")
     if "duration_s" not in s and known[s.get("kind", "single")].needs_duration:
         raise StudyError(p, "study.duration_s", "missing")
     if s.get("until_settled") and not known[s.get("kind", "single")].needs_duration:
@@ -115,6 +119,8 @@ class Study:
     #: parameters fixed in every run ("unit.name", composites, controller.beta): an evaluation's parameter set
     fixed: dict[str, Any] = field(default_factory=dict)
     _runs: list[RunConfig] | None = None
+    #: values given on the command line over the file's ({name: value}, quadruped.study.overrides)
+    overrides: dict[str, Any] = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -144,23 +150,41 @@ class Study:
                 "skip_s": float(a.get("skip_s", 0.0)), "bandwidth_rad": float(a.get("bandwidth_rad", 0.15))}
 
 
-def load_study(path: str | Path, quick: bool = False, allow_long: bool = False, text: str | None = None) -> Study:
-    """Parse, validate and expand a study file; ``quick`` applies its [quick] overrides.
+def load_study(path: str | Path, quick: bool = False, allow_long: bool = False, text: str | None = None,
+               overrides: list[O.Override] | tuple = ()) -> Study:
+    """Parse, validate and expand a study file; ``quick`` applies its [quick] overrides, then
+    ``overrides`` (the command line's --set, --duration, --step-size: quadruped.study.overrides) are
+    laid over the variant.
 
     Everything is checked before the first step, whichever variant is asked for: the schema of
     every table including ``[quick.*]``, finiteness, whole numbers of steps, the system, the kind's
-    own table and its expansion, for the full study and for its quick variant."""
+    own table and its expansion, for the full study and for its quick variant, with the overrides."""
     p, text, data = parse_study(path, text)
     if quick and "quick" not in data:
         raise StudyError(p, "[quick]", "this study has no quick variant")
+    overrides = list(overrides)
+    frag, fields = O.fragment(p, data, overrides) if overrides else ({}, {})
     chosen = None
     for q in [False] + ([True] if "quick" in data else []):
         d = deep_merge(data, data["quick"]) if q else copy.deepcopy(data)
         d.pop("quick", None)
+        d = deep_merge(d, frag)
         try:
-            _check_study_table(p, d)
-            study = Study(p, text, d, q, warnings=_warnings(d), system=resolve_system(p, d))
-            _check_durations(p, study.runs(), allow_long)
+            try:
+                _check_schema(p, frag, units=unit_names(d, p))
+                _check_study_table(p, d)
+                study = Study(p, text, d, q, warnings=_warnings(d), system=resolve_system(p, d),
+                              overrides=O.record(overrides))
+                check_parameter_names(p, study.system, d, fields)
+                _check_durations(p, study.runs(), allow_long)
+                check_run_parameter_names(p, study.system, study.runs(), d,
+                                          [k.table for k in kinds().values() if k.table and k.table in d])
+                study.warnings += O.unused(study.runs(), frag, fields)
+            except StudyError as e:  # a value the command line gave: say which option
+                src = fields.get(e.field)
+                if src:
+                    raise StudyError(p, f"{e.field} ({src})", e.message) from None
+                raise
         except StudyError as e:
             if q and not quick:  # checked although not asked for: say which variant
                 raise StudyError(p, f"[quick] variant: {e.field}", e.message) from None
@@ -189,8 +213,13 @@ def _check_durations(p: Path, runs: list[RunConfig], allow_long: bool) -> None:
 
 def expand(study: Study) -> list[RunConfig]:
     """Step 3: the study's independent runs, in a fixed order (the order of the file's lists), by the
-    kind registered under its name."""
-    return kinds()[study.kind].configs(study)
+    kind registered under its name. A study with command-line overrides says so in every run's meta
+    (``overrides``: part of the run's identity and its row in runs.parquet)."""
+    runs = kinds()[study.kind].configs(study)
+    if study.overrides:
+        said = ", ".join(f"{n}={v}" for n, v in study.overrides.items())
+        runs = [replace(r, meta={**r.meta, "overrides": said}) for r in runs]
+    return runs
 
 
 def study_with_runs(study: Study, runs: list[RunConfig]) -> Study:

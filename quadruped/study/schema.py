@@ -10,6 +10,8 @@ import math
 import tomllib
 from pathlib import Path
 
+from cosim.suggest import unknown
+
 from .errors import StudyError
 from .registry import kinds
 from .system import unit_names
@@ -40,7 +42,7 @@ def _check_keys(path: Path, where: str, table: dict, schema: dict) -> None:
     for key, v in table.items():
         want = schema.get(key)
         if want is None:
-            raise StudyError(path, f"{where}.{key}", f"unknown field; expected one of {', '.join(schema)}")
+            raise StudyError(path, f"{where}.{key}", unknown("field", key, schema))
         if not isinstance(v, want) or isinstance(v, bool) and want is not bool:
             raise StudyError(path, f"{where}.{key}", f"must be {_type_name(want)}, got {type(v).__name__} {v!r}")
 
@@ -91,7 +93,7 @@ def _check_schema(path: Path, data: dict, prefix: str = "", units: set[str] | No
         schema = tables()
         if table not in schema:
             known = list(schema) + sorted(units) + (["units", "connections", "quick"] if not prefix else [])
-            raise StudyError(path, f"[{where}]", f"unknown table; expected one of {', '.join(known)}")
+            raise StudyError(path, f"[{where}]", unknown("table", table, known))
         if not isinstance(value, dict):
             raise StudyError(path, where, "must be a table")
         if table == "initial" and "phase_1" in value:

@@ -64,6 +64,87 @@ def _unit_variables(u: UnitDef) -> set[str] | None:
     return None
 
 
+def unit_parameters(u: UnitDef) -> list[str] | None:
+    """The names of a resolved unit's parameters (an FMU's from its description, a Python unit's from an
+    instance), or None where they cannot be known here (the unit's own error shows at validation)."""
+    from cosim.unit import Causality
+    try:
+        if u.fmu_path is not None:
+            from cosim.fmu_unit import read_fmu_description, variables_from_description
+            vs = variables_from_description(read_fmu_description(u.fmu_path))
+        elif u.type:
+            from cosim.observers import resolve
+            vs = resolve(u.type)(u.name).variables
+        else:
+            return None
+    except Exception:
+        return None
+    return sorted(n for n, v in vs.items() if v.causality is Causality.PARAMETER)
+
+
+def check_parameter_names(p: Path, sysd: SystemDef, data: dict, options: dict[str, str] | None = None) -> None:
+    """Every parameter the study sets is one of its unit's: a StudyError naming the field (or the command-line
+    option, ``options``: {"UNIT.parameters.NAME": "--set ..."}) and the names probably meant otherwise, before
+    anything runs (where a unit's parameters can be known here; validation checks the rest)."""
+    from cosim.suggest import did_you_mean, shortlist
+
+    from .. import parameters as P
+    options = options or {}
+    for name, u in sysd.units.items():
+        if not u.parameters:
+            continue
+        names = unit_parameters(u)
+        if names is None:
+            continue
+        for k in u.parameters:
+            if k in names:
+                continue
+            src = options.get(f"{name}.parameters.{k}")
+            if src and not src.startswith(f"--set {name}.{k}="):   # a composite's parameter
+                raise StudyError(p, src, f"sets {name}.{k}, which unit '{name}' ({u.fmu_ref or u.type}) does not have")
+            cands = names + ([c.split(".", 1)[1] for c in P.COMPOSITES if c.startswith(f"{name}.")] if src else [])
+            fld = src or (f"{name}.parameters.{k}" if k in data.get(name, {}).get("parameters", {})
+                          else f"units.{name}.parameters.{k}")
+            hint = did_you_mean(k, cands).strip(" ()")
+            raise StudyError(p, fld, f"unit '{name}' ({u.fmu_ref or u.type}) has no parameter '{k}'; "
+                                     f"{hint + ' ' if hint else ''}its parameters are: {shortlist(k, cands)}")
+
+
+def _strings(obj) -> set[str]:
+    """Every string key and value in a TOML table, recursively."""
+    if isinstance(obj, dict):
+        return {k for k in obj if isinstance(k, str)} | {s for v in obj.values() for s in _strings(v)}
+    if isinstance(obj, list):
+        return {s for v in obj for s in _strings(v)}
+    return {obj} if isinstance(obj, str) else set()
+
+
+def check_run_parameter_names(p: Path, sysd: SystemDef, runs, data: dict, tables: list[str]) -> None:
+    """The parameters a study's own tables sweep ('UNIT.NAME' in ``tables``, the kind tables it has: a grid's
+    axes, a ramp's parameter) are their units': a StudyError naming the table and the names meant. The
+    parameters a kind sets by itself (a return map's clamp) are left to the contract's check."""
+    from cosim.suggest import did_you_mean, shortlist
+    named = {s for t in tables for s in _strings(data.get(t, {}))}
+    known: dict[str, list[str] | None] = {}
+    for r in runs:
+        used = [(u.name, k) for u in r.units for k in u.parameters]
+        used += [(e.unit, k) for e in r.schedule for k in e.values]
+        used += [(m.unit, m.parameter) for m in r.ramps if not getattr(m, "via", None)]
+        for unit, k in used:
+            if unit not in sysd.units or f"{unit}.{k}" not in named:
+                continue
+            if unit not in known:
+                known[unit] = unit_parameters(sysd.units[unit])
+            names = known[unit]
+            if names is None or k in names:
+                continue
+            u = sysd.units[unit]
+            where = f"[{tables[0]}] {unit}.{k}" if tables else f"run {r.index}: {unit}.{k}"
+            hint = did_you_mean(k, names).strip(" ()")
+            raise StudyError(p, where, f"unit '{unit}' ({u.fmu_ref or u.type}) has no parameter '{k}'; "
+                                       f"{hint + ' ' if hint else ''}its parameters are: {shortlist(k, names)}")
+
+
 def connect_optional(sysd: SystemDef) -> None:
     """Add each optional connection whose two ends exist and whose input nothing else feeds."""
     if not sysd.optional:

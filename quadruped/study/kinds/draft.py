@@ -74,9 +74,12 @@ def split_name(study, fld: str, name: str, composite: bool = False) -> tuple[str
     if composite and isinstance(name, str) and P.is_composite(name):
         return tuple(name.split("."))  # type: ignore[return-value]
     if not isinstance(name, str) or name.count(".") != 1 or name.split(".")[0] not in units:
-        extra = f", or a composite: {', '.join(P.COMPOSITES)}" if composite else ""
+        from cosim.suggest import did_you_mean, shortlist
+        extra = f", or a composite ({shortlist(str(name), P.COMPOSITES, 4)})" if composite else ""
+        hint = did_you_mean(str(name), list(P.COMPOSITES) if composite else []) or (
+            did_you_mean(name.split(".")[0], units) if isinstance(name, str) else "")
         raise StudyError(study.path, fld, f"must be 'UNIT.NAME' with UNIT one of {', '.join(units)}{extra}, "
-                                          f"got {name!r}")
+                                          f"got {name!r}{hint}")
     if P.is_composite(name):
         raise StudyError(study.path, fld, f"{name} is a composite parameter: it cannot be swept here (only in "
                                           f"grid, nested, sensitivity and calibrate studies)")
