@@ -43,7 +43,8 @@ def export_csv(results_dir: str | Path, out: str | Path | None = None,
         raise ResultsError(f"{d}: no such folder")
     if not (d / "manifest.json").is_file() and study_folders(d):
         subs = study_folders(d)
-        raise ResultsError(f"{d}: a folder of {len(subs)} study folders, not a study's results; export one of them, "
+        raise ResultsError(f"{d}: a folder of {len(subs)} study folder{'s' if len(subs) != 1 else ''}, not a study's "
+                           f"results; export one of them, "
                            f"e.g. `cosim export {subs[0]} --format csv`")
     man = read_manifest(d)   # a clear error when DIR is not a results folder
     store = ResultStore(d)

@@ -308,7 +308,7 @@ def _studies_status(d: Path, rows: list) -> int:
     code of them: 0 when every study is done, 3 otherwise."""
     w = max(len(r.name) for r in rows)
     done = sum(1 for r in rows if r.state == "done")
-    print(f"{d}: {len(rows)} studies: {done} done" + "".join(
+    print(f"{d}: {len(rows)} stud{'ies' if len(rows) != 1 else 'y'}: {done} done" + "".join(
         f", {n} {k}" for k in ("failed", "running", "pending", "not started", "unreadable")
         if (n := sum(1 for r in rows if r.state == k))))
     for r in rows:
