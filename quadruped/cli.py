@@ -80,8 +80,9 @@ def cmd_run(a) -> int:
     for rid, why in list(res.reasons.items())[:5]:
         print(f"  failed {rid}: {why[:160]}")
     if a.report:
-        from .report import write_report
-        print(f"report: {write_report(out)}")
+        from .report import write_report_verdict
+        path, said = write_report_verdict(out)
+        print(f"report: {path}" + (f"\n{said}" if said else ""))
     return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
 
 
@@ -115,8 +116,9 @@ def _run_ssp(a) -> int:
     for rid, why in list(res.reasons.items())[:5]:
         print(f"  failed {rid}: {why[:160]}")
     if a.report:
-        from .report import write_report
-        print(f"report: {write_report(out)}")
+        from .report import write_report_verdict
+        path, said = write_report_verdict(out)
+        print(f"report: {path}" + (f"\n{said}" if said else ""))
     return EXIT_OK if res.ok == res.total else EXIT_RUNS_FAILED
 
 

@@ -353,13 +353,27 @@ WRITERS = {
 def write_report(out_dir: str | Path, path: str | Path | None = None, format: str = "html") -> Path:
     """Write DIR/report.html (or report.md with ``format="md"``), with figures/ and tables/ beside it,
     by the writer of the folder's kind (WRITERS)."""
+    return write_report_verdict(out_dir, path, format)[0]
+
+
+def write_report_verdict(out_dir: str | Path, path: str | Path | None = None,
+                         format: str = "html") -> tuple[Path, str]:
+    """write_report, and the report's verdict as one line ("within tolerance: Trot reached and settled
+    at ...") for the terminal, so the command that ran a study answers its question too; "" where the
+    folder's kind has none (sensitivity, calibrate) or the study reached no verdict."""
     out_dir = Path(out_dir)
     if format not in ("html", "md"):
         raise ValueError(f"report format {format!r}: choose html or md")
     path = Path(path) if path else out_dir / f"report.{format}"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(WRITERS[folder_kind(out_dir)][format](out_dir, path.parent), encoding="utf-8")
-    return path
+    kind = folder_kind(out_dir)
+    if kind != "study":
+        path.write_text(WRITERS[kind][format](out_dir, path.parent), encoding="utf-8")
+        return path, ""
+    rep = Report(out_dir)
+    path.write_text(rep.html(path.parent) if format == "html" else rep.markdown(path.parent), encoding="utf-8")
+    h = rep.headline
+    return path, (f"{h.verdict_kind}: {h.verdict}" if h.verdict else "")
 
 
 # ---- many studies: an index --------------------------------------------------------------------

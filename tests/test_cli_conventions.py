@@ -110,6 +110,22 @@ def test_version_names_the_package_and_its_version():
     assert r.stdout.strip() == f"{want['name']} {want['version']}"
 
 
+def test_run_with_report_prints_the_reports_verdict(single):
+    """`cosim run STUDY --report` answers the study's question on the terminal: the report's verdict,
+    word for word, on the line after the report's path (the runs are kept: only the report is written)."""
+    d, p, plain, _ = single
+    r = cli_proc("run", p, "--serial", "--no-progress", "--report", cwd=d)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    at = lines.index(f"report: {Path('results') / 's' / 'report.html'}")
+    kind, said = lines[at + 1].split(": ", 1)
+    from quadruped import scorecard
+    h = scorecard.headline(scorecard.load(plain))
+    assert (kind, said) == (h.verdict_kind, h.verdict) and said.startswith("Not settled after 0.2 s")
+    import html
+    assert html.escape(said) in (plain / "report.html").read_text()
+
+
 # ------------------------------------------------------------------ --set, --duration, --step-size
 
 def test_an_override_is_part_of_the_identity_and_the_manifest(single):
