@@ -19,6 +19,8 @@ Cases (all in one invocation, so that only ratios are compared):
 * **workers**: the quick Fig. 5 study on the embedded Dask cluster with 1 and with 2 workers
   (wall, start-up included): the speed-up.
 * **many short runs**: 100 runs of 0.05 s, serial against 2 workers (wall).
+* **motion recording**: the quick trot (Exudyn default body) with `[record] motion` on, the default
+  for runs up to 150 s that the report's animation needs, against off (CPU per step, best of 2 each).
 
 Usage: python bench/bench_run.py [--skip-workers] [--skip-short] [--full]  (--full adds the full Fig. 5)
 """
@@ -121,11 +123,14 @@ def study_text(path: Path, body_type: str = "", body_params: str = "") -> str:
     return text
 
 
-def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), **kw):
+def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), record: str = "", **kw):
     import pandas as pd
     from quadruped.runs import run_study
     from quadruped.study import load_study
-    study = load_study(path, quick=quick, text=study_text(path, *body))
+    text = study_text(path, *body)
+    if record:  # a line of the study's [record] table, as a user writes it
+        text = text.replace("[record]\n", f"[record]\n{record}\n", 1)
+    study = load_study(path, quick=quick, text=text)
     t0 = time.perf_counter()
     store = run_study(study, out, progress=False, **kw)
     wall = time.perf_counter() - t0
@@ -134,12 +139,12 @@ def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), **kw):
     return wall, runs
 
 
-def real_runs(path: Path, quick: bool, body=("", "")) -> dict:
+def real_runs(path: Path, quick: bool, body=("", ""), record: str = "") -> dict:
     from cosim.child import shared_child
     child = shared_child()
     bare0 = child.call("bench_run:bare_tree_us")
     with tempfile.TemporaryDirectory() as d:
-        wall, runs = _study_runs(path, quick, Path(d) / "o", body=body, serial=True)
+        wall, runs = _study_runs(path, quick, Path(d) / "o", body=body, serial=True, record=record)
     bare1 = child.call("bench_run:bare_tree_us")
     steps = int(runs["steps"].sum())
     cpu_us = float(runs["cpu_time_s"].sum()) / steps * 1e6
@@ -180,6 +185,12 @@ def main(argv=None) -> int:
                   f"{r['cpu_us_per_step'] / r['bare_us']:.2f}; start-up {r['startup_s']:.2f} s")
         print(f"  {name:12s} the twin is {cost[default] / cost['twin (body_numba)']:.2f}x faster than the Exudyn default "
               f"({default}), {cost['exudyn step'] / cost['twin (body_numba)']:.2f}x than 'exudyn step'")
+    motion = {}
+    for label in ("motion = false", "motion = true") * 2:
+        r = real_runs(studies / "trot.toml", True, record=label)
+        motion[label] = min(motion.get(label, float("inf")), r["cpu_us_per_step"])
+    print(f"  quick trot with the motion recorded / without: {motion['motion = true']:.1f} / "
+          f"{motion['motion = false']:.1f} us/step = {motion['motion = true'] / motion['motion = false']:.3f}")
     print(f"  load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     body, cosim = shared_child().call("bench_run:body_alone_vs_cosim_us")
     print(f"  co-simulation (with landing recorder) / body alone on the same trot: {cosim:.1f} / {body:.1f} us/step "

@@ -160,6 +160,23 @@ def test_calibration_refuses_a_changed_identity(tmp_path, capsys):
     assert list((out / "superseded").glob("*/optuna.journal"))
 
 
+def test_a_calibration_continues_to_more_trials_on_its_journal(tmp_path):
+    """The number of trials says when to stop, not what a trial is: 4 trials continued to 8 on the same
+    folder are the 8 trials of a calibration asked for 8 at once, and the 4 first are not recomputed."""
+    four, eight = (_write(tmp_path, f"cal{n}.toml", CAL.replace("TRIALS", str(n))) for n in (4, 8))
+    out, whole = tmp_path / "out", tmp_path / "whole"
+    assert cosim_main(["run", str(four), "--out", str(out), "--no-progress", "--serial"]) == 0
+    assert len(pd.read_parquet(out / "calibration.parquet")) == 4
+    mtimes = {p: p.stat().st_mtime_ns for p in (out / "evaluations").glob("batch-*/parts/*/run.json")}
+    assert cosim_main(["run", str(eight), "--out", str(out), "--no-progress", "--serial"]) == 0
+    assert cosim_main(["run", str(eight), "--out", str(whole), "--no-progress", "--serial"]) == 0
+    cols = ["trial", "param.q.x", "metric.y", "score", "batch"]
+    a, b = pd.read_parquet(out / "calibration.parquet"), pd.read_parquet(whole / "calibration.parquet")
+    assert len(a) == 8
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+    assert mtimes and all(p.stat().st_mtime_ns == m for p, m in mtimes.items())
+
+
 @pytest.mark.parametrize("edit, field", [
     (("parameters = {\"q.x\" = [0.0, 3.0]}", "parameters = {\"q.x\" = [3.0, 0.0]}"), "calibrate.parameters.q.x"),
     (("parameters = {\"q.x\" = [0.0, 3.0]}", "parameters = {\"z.x\" = [0.0, 3.0]}"), "calibrate.parameters.z.x"),

@@ -131,11 +131,18 @@ def open_calibration(out_dir: Path, name: str, plan: CalibrationPlan):
                                sampler=_sampler(plan, 0))
 
 
+#: the [calibrate] fields that say when to stop, not what a trial is
+STOPPING = ("trials", "rescore_best")
+
+
 def _identity(study, plan: CalibrationPlan) -> dict:
     """What the folder's trials depend on: the calibration table and the probe evaluation's run ids
     (those carry the units' code, FMU hashes, defaults and the orchestrator; only the trials'
-    parameters differ between trials)."""
-    return {"calibrate": study.data["calibrate"], "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
+    parameters differ between trials). Not the number of trials nor of the trials re-scored: trial N is
+    the same whatever the total (each batch's sampler is seeded by its batch number), so a calibration
+    can be continued to more trials, or closed early, on the same journal."""
+    table = {k: v for k, v in study.data["calibrate"].items() if k not in STOPPING}
+    return {"calibrate": table, "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
             "study": study.name}
 
 
