@@ -51,7 +51,7 @@ class Clip:
 
 
 def has_motion(d) -> set[str]:
-    """The runs of a study (quadruped.scorecard.StudyData) that recorded their motion."""
+    """The runs of a study (quadruped.study_data.StudyData) that recorded their motion."""
     if not len(d.runs) or "parts" not in d.runs:
         return set()
     return {r for r, parts in zip(d.runs["run_id"], d.runs["parts"]) if "motion" in str(parts).split(",")}
@@ -110,11 +110,11 @@ def study_clip(d) -> Clip | None:
 def gait_clips(folders: list[Path]) -> dict[str, tuple[Path, Clip] | None]:
     """For each of the paper's gaits, the (folder, clip) of the studies in ``folders`` that holds it best
     (the settled ramp level or free run in that gait with the smallest spread, its last 2 s), or None."""
-    from . import scorecard as sc
+    from . import study_data
     best: dict[str, tuple[float, Path, Clip]] = {}
     for f in folders:
         try:
-            d = sc.load(f)
+            d = study_data.load(f)
         except Exception:   # a folder that is not (yet) a study's has no clip
             continue
         moving = has_motion(d)

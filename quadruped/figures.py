@@ -421,7 +421,7 @@ def nested_diagrams(events: pd.DataFrame, runs: pd.DataFrame, levels: pd.DataFra
 # ---- a study's figures, in the report's order ----------------------------------------------
 
 def study_figures(d) -> list[Figure]:
-    """The paper-style figures a study's data supports (d: quadruped.scorecard.StudyData)."""
+    """The paper-style figures a study's data supports (d: quadruped.study_data.StudyData)."""
     from .scorecard import band_transitions
     out: list[Figure] = []
     ev, runs = d.events, d.runs

@@ -17,7 +17,9 @@ from cosim.results import ResultsError, ResultStore
 from . import clips, figures
 from . import html as H
 from . import identify_report as ir
+from . import headline as hl
 from . import scorecard as sc
+from . import study_data
 from .paper import NOT_MEASURED, QUANTITIES, VERDICTS, parameter_label
 from .study.kinds.draft import MOTION_DEFAULT_MAX_S
 from . import animation
@@ -33,10 +35,11 @@ def incomplete_runs(out_dir: str | Path) -> dict[str, str]:
     return store.incomplete(store.run_ids())
 
 
-def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame], data: sc.StudyData | None = None) -> pd.DataFrame:
+def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame],
+                  data: study_data.StudyData | None = None) -> pd.DataFrame:
     """Measured values next to the paper's, one row per paper quantity (REFERENCE), with verdicts."""
     if data is None:
-        data = sc.StudyData(Path("."), {}, runs, pd.DataFrame(), pd.DataFrame(),
+        data = study_data.StudyData(Path("."), {}, runs, pd.DataFrame(), pd.DataFrame(),
                             levels=t.get("levels", pd.DataFrame()), transitions=t.get("transitions", pd.DataFrame()),
                             pairs=t.get("return_map_pairs", pd.DataFrame()),
                             fixed_points=t.get("fixed_points", pd.DataFrame()))
@@ -47,7 +50,7 @@ def paper_vs_ours(runs: pd.DataFrame, t: dict[str, pd.DataFrame], data: sc.Study
                          for r in rows])
 
 
-def _study_tables(d: sc.StudyData) -> dict[str, pd.DataFrame]:
+def _study_tables(d: study_data.StudyData) -> dict[str, pd.DataFrame]:
     out: dict[str, pd.DataFrame] = {}
     if not len(d.events) or not len(d.runs):
         return out
@@ -63,10 +66,10 @@ def _study_tables(d: sc.StudyData) -> dict[str, pd.DataFrame]:
 
 def study_tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
     """Levels, transitions, return-map fixed points and the paper-vs-ours table, as DataFrames."""
-    return _study_tables(sc.load(out_dir))
+    return _study_tables(study_data.load(out_dir))
 
 
-def _gait_table(d: sc.StudyData) -> pd.DataFrame:
+def _gait_table(d: study_data.StudyData) -> pd.DataFrame:
     summ = d.summary
     if len(d.runs) and len(summ):
         keep = [c for c in ("run_id", "status", "reason", "initial_delta_13", "sim_time_s", "mean_speed_m_s")
@@ -75,7 +78,7 @@ def _gait_table(d: sc.StudyData) -> pd.DataFrame:
     return summ
 
 
-def _tables(d: sc.StudyData, rows: list[sc.Row] | None = None) -> dict[str, pd.DataFrame]:
+def _tables(d: study_data.StudyData, rows: list[sc.Row] | None = None) -> dict[str, pd.DataFrame]:
     out = {"runs": d.runs}
     if len(d.events):
         out["gait"] = _gait_table(d)
@@ -88,7 +91,7 @@ def _tables(d: sc.StudyData, rows: list[sc.Row] | None = None) -> dict[str, pd.D
 def tables(out_dir: str | Path) -> dict[str, pd.DataFrame]:
     """The report's tables as DataFrames with their raw column names (for use from Python):
     runs, gait, levels, transitions, fixed_points, paper_vs_ours and scorecard, as the study has them."""
-    return _tables(sc.load(out_dir))
+    return _tables(study_data.load(out_dir))
 
 
 # ---- human tables: headers with units, for the report and the CSV files -------------------------
@@ -166,11 +169,11 @@ class Report:
 
     def __init__(self, out_dir: str | Path):
         self.out_dir = Path(out_dir)
-        self.d = sc.load(self.out_dir)
+        self.d = study_data.load(self.out_dir)
         if not len(self.d.runs):
             raise ResultsError(f"{self.out_dir}: no completed runs (no parts/*/run.json)")
         self.rows = sc.score(self.d)
-        self.headline = sc.headline(self.d, self.rows)
+        self.headline = hl.headline(self.d, self.rows)
         self.tables = _tables(self.d, self.rows)
         self._figs: list[tuple[figures.Figure, dict[str, bytes]]] | None = None
         self.clip = clips.study_clip(self.d)

@@ -1,4 +1,4 @@
-"""What a study found, against the paper: its data loaded once, the scorecard and the headline.
+"""The scorecard of a study against the paper: one row per quantity the paper measured.
 
 A scorecard row is one of the paper's quantities (quadruped.paper.QUANTITIES, plus FIG8 for a
 nested study) with our number and a verdict:
@@ -11,183 +11,27 @@ nested study) with our number and a verdict:
   and the spread are given;
 - ``not measured``: this study's data cannot say.
 
-Every measured row carries its number in ``ours``. The headline says which study, what it found
-(one sentence per measured quantity or per free run) and the runs' health.
+Every measured row carries its number in ``ours``, and the sentence the headline says of it
+(quadruped.headline). The rows read a folder's data as quadruped.study_data loads it.
 """
 from __future__ import annotations
 
-import json
-import math
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from cosim.results import ResultStore
-
-from . import analysis, hysteresis
-from .paper import (DEFAULT_DELTA_13_READING, FIG8, READING_TEXT, GAIT_DELTA_13, GAIT_WINDOWS, NOT_MEASURED, OUTSIDE, QUANTITIES, TARGETS, UNSETTLED,
-                    WALK_TROT_BAND, WITHIN, Quantity, parameter_label)
-
-
-# ---- the data of one study folder, read once ------------------------------------------------
-
-@dataclass
-class StudyData:
-    out_dir: Path
-    manifest: dict
-    runs: pd.DataFrame
-    events: pd.DataFrame
-    summary: pd.DataFrame          # analysis.gait_summary per run (study's [analysis] options)
-    levels: pd.DataFrame = field(default_factory=pd.DataFrame)
-    transitions: pd.DataFrame = field(default_factory=pd.DataFrame)
-    pairs: pd.DataFrame = field(default_factory=pd.DataFrame)
-    fixed_points: pd.DataFrame = field(default_factory=pd.DataFrame)
-    incomplete: dict[str, str] = field(default_factory=dict)
-    has_levels: bool = False
-    has_map: bool = False
-
-    # -- the study ---------------------------------------------------------------------------
-    @property
-    def name(self) -> str:
-        return str(self.manifest.get("study", self.out_dir.name))
-
-    @property
-    def kind(self) -> str:
-        k = self.manifest.get("kind")
-        if not k and "kind" in self.runs and len(self.runs):
-            k = str(self.runs["kind"].iloc[0])
-        return k or "single"
-
-    @property
-    def variant(self) -> str:
-        return "quick" if self.manifest.get("quick") else "full"
-
-    def option(self, key: str, default: float) -> float:
-        return float(self.manifest.get("analysis", {}).get(key, default))
-
-    @property
-    def n_strides(self) -> int:
-        return int(self.option("n_strides", 10))
-
-    @property
-    def tol_rad(self) -> float:
-        return self.option("tol_rad", 0.05)
-
-    @property
-    def skip_s(self) -> float:
-        return self.option("skip_s", 0.0)
-
-    @property
-    def delta_13_reading(self) -> str:
-        """When Δ13 is read at RH touchdowns (quadruped.paper.DELTA_13_READINGS)."""
-        return str(self.manifest.get("analysis", {}).get("delta_13_reading", DEFAULT_DELTA_13_READING))
-
-    @property
-    def sweep(self) -> str:
-        """The swept parameter: a ramp's, else a return map's (``sweep.*`` columns), else ''."""
-        if "sweep_parameter" in self.runs:
-            p = next((p for p in self.runs["sweep_parameter"].dropna().unique() if p), "")
-            if p:
-                return str(p)
-        return next((c[len("sweep."):] for c in self.runs.columns if c.startswith("sweep.")), "")
-
-    @property
-    def nested_parameters(self) -> list[str]:
-        if "nested_parameter" not in self.runs:
-            return []
-        return [str(p) for p in self.runs["nested_parameter"].dropna().unique() if p]
-
-    @property
-    def n_manifest_runs(self) -> int:
-        return len(self.manifest.get("runs", [])) or len(self.runs)
-
-    def free_runs(self) -> pd.DataFrame:
-        """Runs that neither ramp nor clamp: their Δ13 is the model's own (single, grid, transients)."""
-        r = self.runs
-        if not len(r):
-            return r
-        keep = pd.Series(True, index=r.index)
-        if "sweep_parameter" in r:
-            keep &= r["sweep_parameter"].fillna("").astype(str) == ""
-        if "clamp_target_delta_13" in r:
-            keep &= r["clamp_target_delta_13"].isna()
-        return r[keep]
-
-
-def _manifest(out_dir: Path) -> dict:
-    p = Path(out_dir) / "manifest.json"
-    return json.loads(p.read_text()) if p.is_file() else {}
-
-
-def levels_by_run(man: dict) -> dict[str, list[dict]]:
-    return {r["run_id"]: r["config"]["info"]["levels"] for r in man.get("runs", [])
-            if r.get("config", {}).get("info", {}).get("levels")}
-
-
-def _step_size(man: dict) -> float:
-    runs = man.get("runs", [])
-    return runs[0]["config"]["step_size_s"] if runs else 1e-4
-
-
-#: hysteresis.level_table's rule for a settled dwell level (its defaults)
-LEVEL_N_LAST, LEVEL_TOL = 5, 0.1
-
-
-def load(out_dir: str | Path) -> StudyData:
-    """Everything the report needs from a study folder, computed once."""
-    out_dir = Path(out_dir)
-    store = ResultStore(out_dir)
-    runs, events = store.read("runs"), store.read("events")
-    man = _manifest(out_dir)
-    # every analysis below reads delta_13: the reading the study asked for ([analysis] delta_13_reading)
-    events = analysis.with_reading(events, str(man.get("analysis", {}).get("delta_13_reading",
-                                                                          DEFAULT_DELTA_13_READING)))
-    incomplete = store.incomplete(store.run_ids())
-    d = StudyData(out_dir, man, runs, events, pd.DataFrame(), incomplete=incomplete)
-    if len(events):
-        d.summary = judged_summary(events, d.n_strides, d.tol_rad, d.skip_s)
-    if not len(events) or not len(runs):
-        return d
-    lv_by_run = levels_by_run(man)
-    if lv_by_run:
-        d.levels = hysteresis.level_table(events, runs, lv_by_run, _step_size(man), LEVEL_N_LAST, LEVEL_TOL)
-        if len(d.levels):
-            d.has_levels = True
-            d.transitions = hysteresis.detect_transitions(d.levels)
-    params = [c[len("sweep."):] for c in runs.columns if c.startswith("sweep.")]
-    if "clamp_target_delta_13" in runs and "release_t" in runs and runs["release_t"].notna().any() and params:
-        d.pairs = hysteresis.return_map_pairs(events, runs, params[0])
-        d.fixed_points = hysteresis.fixed_point_table(d.pairs, d.option("bandwidth_rad", 0.15))
-        d.has_map = True
-    return d
-
-
-def judged_summary(events: pd.DataFrame, n_strides: int, tol: float, skip_s: float) -> pd.DataFrame:
-    """analysis.gait_summary per run, with what the report says of every run filled in: ``strides_judged``
-    (the RH landings after ``skip_s`` the settling rule looked at: the last ``n_strides``, or all of them
-    when there are fewer) and, for a run with fewer landings than the rule needs, Δ13 and its spread over
-    those it has (it stays unsettled). The headline, the verdict, the tables and the figures all read
-    these numbers."""
-    s = analysis.gait_summary(events, n_strides=n_strides, tol=tol, skip_s=skip_s)
-    if not len(s):
-        return s
-    s["strides_judged"] = np.minimum(s["landings_limb3"].to_numpy(int), n_strides)
-    groups = dict(tuple(events.groupby("run_id"))) if "run_id" in events else {"": events}
-    for k in s.index[s["delta_13"].isna() & (s["landings_limb3"] > 0)]:
-        ev = groups[s.at[k, "run_id"]]
-        tail = ev[(ev["limb"] == 3) & (ev["t"] >= skip_s)]["delta_13"].to_numpy(float)
-        m = analysis.circ_mean(tail)
-        s.at[k, "delta_13"] = m
-        s.at[k, "spread"] = float(np.abs(analysis.circ_diff(tail, m)).max())
-    return s
+from . import analysis, hysteresis, study_data
+from .paper import (FIG8, GAIT_DELTA_13, NOT_MEASURED, OUTSIDE, QUANTITIES, UNSETTLED, WALK_TROT_BAND, WITHIN, Quantity,
+                    parameter_label)
+from .study_data import LEVEL_N_LAST, StudyData
 
 
 # ---- helpers ---------------------------------------------------------------------------------
 
-def _f(x: float, nd: int = 2) -> str:
+def fixed(x: float, nd: int = 2) -> str:
+    """``x`` with ``nd`` decimals: the numbers of the scorecard's and the headline's sentences."""
     return f"{x:.{nd}f}"
 
 
@@ -206,18 +50,13 @@ def _spread(vals, around: float | None = None) -> tuple[float, float, float]:
 def _vals_text(vals, what: str, unit: str = "rad") -> str:
     m, lo, hi = _spread(vals)
     if len(vals) == 1:
-        return f"{_f(m, 3)} {unit} ({what})"
-    return f"{_f(m, 3)} {unit} (range {_f(lo, 3)}–{_f(hi, 3)}, n = {len(vals)} {what})"
+        return f"{fixed(m, 3)} {unit} ({what})"
+    return f"{fixed(m, 3)} {unit} (range {fixed(lo, 3)}–{fixed(hi, 3)}, n = {len(vals)} {what})"
 
 
 def _fmt_values(vals) -> str:
     vals = sorted({round(float(v), 6) for v in vals})
     return ", ".join(_g(v) for v in vals)
-
-
-def _reason_kind(reason) -> str:
-    r = str(reason or "").strip()
-    return r.split(":", 1)[0].strip() if r else "unknown"
 
 
 @dataclass
@@ -279,7 +118,8 @@ def free_run_outcomes(d: StudyData) -> list[dict]:
     return out
 
 
-def _gait_of(value: float) -> str:
+def gait_of(value: float) -> str:
+    """The gait of a Δ13 (analysis.gait_label), 'other' for none (NaN)."""
     return analysis.gait_label(value) if value == value else "other"
 
 
@@ -288,23 +128,23 @@ def run_sentence(d: StudyData, o: dict) -> str:
     has_start = o.get("initial") is not None and o["initial"] == o["initial"]
     start = ""
     if has_start:
-        g0 = _gait_of(float(o["initial"]))
-        start = f"from Δ13₀ = {_f(o['initial'])}{f' ({g0})' if g0 != 'other' else ''} "
+        g0 = gait_of(float(o["initial"]))
+        start = f"from Δ13₀ = {fixed(o['initial'])}{f' ({g0})' if g0 != 'other' else ''} "
     if o["fell"]:
         return f"The run {start}ended early: {o['reason']}."
     if o["settled"]:
-        g = o.get("gait") or _gait_of(o["value"])   # the table's gait (asymmetric when a pair is not in antiphase)
+        g = o.get("gait") or gait_of(o["value"])   # the table's gait (asymmetric when a pair is not in antiphase)
         ref = f" (paper {GAIT_DELTA_13[g]})" if g in GAIT_DELTA_13 else ""
-        return (f"The run {start}settles at Δ13 = {_f(o['value'], 3)} rad (spread {_f(o['spread'], 3)} rad over the "
-                f"last {o['strides']} RH strides): {g}{ref}.")
+        return (f"The run {start}settles at Δ13 = {fixed(o['value'], 3)} rad (spread {fixed(o['spread'], 3)} rad "
+                f"over the last {o['strides']} RH strides): {g}{ref}.")
     n = d.n_strides
     if o["short"]:
-        return (f"The run {start}reaches Δ13 {_f(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s: only "
+        return (f"The run {start}reaches Δ13 {fixed(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s: only "
                 f"{o['strides']} RH landings after {d.skip_s:g} s, fewer than the {n} strides the settling rule "
-                f"needs (spread {_f(o['spread'], 3)} rad over them).")
+                f"needs (spread {fixed(o['spread'], 3)} rad over them).")
     if o["value"] == o["value"]:
-        return (f"The run {start}reaches Δ13 {_f(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s "
-                f"(spread {_f(o['spread'], 3)} rad over the last {n} strides; settled means within "
+        return (f"The run {start}reaches Δ13 {fixed(o['value'], 3)} rad, not yet settled after {o['t_end']:g} s "
+                f"(spread {fixed(o['spread'], 3)} rad over the last {n} strides; settled means within "
                 f"{d.tol_rad:g} rad).")
     return f"The run {start}has no RH landing after {d.skip_s:g} s."
 
@@ -313,19 +153,20 @@ def _gait_evidence(d: StudyData) -> dict[str, _GaitEvidence]:
     ev = {g: _GaitEvidence() for g in GAIT_DELTA_13}
     # free runs
     for o in free_run_outcomes(d):
-        g0 = _gait_of(float(o["initial"])) if o.get("initial") is not None and o["initial"] == o["initial"] else ""
+        g0 = gait_of(float(o["initial"])) if o.get("initial") is not None and o["initial"] == o["initial"] else ""
         if o["fell"]:
             if g0 in ev:
-                ev[g0].departures.append(f"the start at Δ13₀ = {_f(o['initial'])} fell")
+                ev[g0].departures.append(f"the start at Δ13₀ = {fixed(o['initial'])} fell")
             continue
         if o["value"] != o["value"]:
             continue
-        g = _gait_of(o["value"])
+        g = gait_of(o["value"])
         if o["settled"]:
             if g in ev:
                 ev[g].settled.append((o["value"], "settled run"))
             if g0 in ev and g0 != g:
-                ev[g0].departures.append(f"the start at Δ13₀ = {_f(o['initial'])} settled at {_f(o['value'])} ({g})")
+                ev[g0].departures.append(f"the start at Δ13₀ = {fixed(o['initial'])} settled at "
+                                         f"{fixed(o['value'])} ({g})")
         elif g in ev:
             ev[g].unsettled.append((o["value"], o["spread"], o["run_id"], o["t_end"], o["strides"]))
     # ramp levels
@@ -349,9 +190,9 @@ def _gait_evidence(d: StudyData) -> dict[str, _GaitEvidence]:
         for _, r in d.runs.iterrows():
             if r.get("status") != "ok" and r.get("initial_delta_13") is not None and \
                     r["initial_delta_13"] == r["initial_delta_13"] and r.get("sweep_parameter"):
-                g0 = _gait_of(float(r["initial_delta_13"]))
+                g0 = gait_of(float(r["initial_delta_13"]))
                 if g0 in ev:
-                    ev[g0].departures.append(f"the ramp from Δ13₀ = {_f(r['initial_delta_13'])} fell")
+                    ev[g0].departures.append(f"the ramp from Δ13₀ = {fixed(r['initial_delta_13'])} fell")
     # stable fixed points
     fps = d.fixed_points
     if len(fps):
@@ -374,7 +215,7 @@ def _gait_row(d: StudyData, q: Quantity, g: str, e: _GaitEvidence) -> Row:
             ours += f"; {len(e.unsettled)} more not settled"
         if e.departures:
             ours += "; " + "; ".join(sorted(set(e.departures)))
-        sentence = f"{g.capitalize()}: Δ13 settles at {_f(m)} rad (paper {target}; {verdict}, {dev:+.2f} rad)."
+        sentence = f"{g.capitalize()}: Δ13 settles at {fixed(m)} rad (paper {target}; {verdict}, {dev:+.2f} rad)."
         return _row(q, ours, verdict, m, sentence)
     if e.unsettled:
         vals = [u[0] for u in e.unsettled]
@@ -382,10 +223,10 @@ def _gait_row(d: StudyData, q: Quantity, g: str, e: _GaitEvidence) -> Row:
         m = _spread(vals)[0]
         if len(vals) == 1:
             t_end, n = e.unsettled[0][3], e.unsettled[0][4]
-            ours = (f"{_f(m, 3)} rad, not yet settled after {t_end:g} s (spread {_f(spread, 3)} rad over the last "
-                    f"{n} strides)")
+            ours = (f"{fixed(m, 3)} rad, not yet settled after {t_end:g} s (spread {fixed(spread, 3)} rad over the "
+                    f"last {n} strides)")
         else:
-            ours = (f"{_f(m, 3)} rad (n = {len(vals)}), not settled (spread up to {_f(spread, 3)} rad, tolerance "
+            ours = (f"{fixed(m, 3)} rad (n = {len(vals)}), not settled (spread up to {fixed(spread, 3)} rad, tolerance "
                     f"{d.tol_rad:g} rad)")
         sentence = f"{g.capitalize()} (unsettled): Δ13 {ours} (paper {target})."
         return _row(q, ours, UNSETTLED, m, sentence)
@@ -439,9 +280,9 @@ def _transition_row(d: StudyData, q: Quantity, which: str) -> Row:
         at = float(tr["at"].mean())
         dev = at - target
         verdict = WITHIN if abs(dev) <= tol + 1e-12 else OUTSIDE
-        ours = (f"{sym} ≈ {_f(at)} (Δ13 {_f(tr['delta_before'].mean())} → {_f(tr['delta_after'].mean())}; "
+        ours = (f"{sym} ≈ {fixed(at)} (Δ13 {fixed(tr['delta_before'].mean())} → {fixed(tr['delta_after'].mean())}; "
                 f"{tr['run_id'].nunique()} of {n_runs} {direction} ramp(s)); {dev:+.2f} from the paper")
-        return _row(q, ours, verdict, at, f"{name} at {sym} ≈ {_f(at)} on the {direction} ramp"
+        return _row(q, ours, verdict, at, f"{name} at {sym} ≈ {fixed(at)} on the {direction} ramp"
                                           f"{'s' if tr['run_id'].nunique() > 1 else ''} (paper {target}).")
     if not n_runs:
         return _not_measured(q, f"no {direction} ramp of f")
@@ -450,10 +291,10 @@ def _transition_row(d: StudyData, q: Quantity, which: str) -> Row:
     if len(settled) < 0.5 * len(lv):
         spread = float(lv["spread"].max())
         return _row(q, f"no jump seen, but {len(lv) - len(settled)} of {len(lv)} levels over {sym} {rng} did not "
-                       f"settle (spread up to {_f(spread, 3)} rad)", UNSETTLED, None,
-                    f"{name}: the {direction} ramp's levels did not settle (spread up to {_f(spread, 3)} rad).")
+                       f"settle (spread up to {fixed(spread, 3)} rad)", UNSETTLED, None,
+                    f"{name}: the {direction} ramp's levels did not settle (spread up to {fixed(spread, 3)} rad).")
     _, lo, hi = _spread(settled["delta_13"])
-    return _row(q, f"no {name} jump on {n_runs} {direction} ramp(s) over {sym} {rng} (Δ13 {_f(lo)}–{_f(hi)})",
+    return _row(q, f"no {name} jump on {n_runs} {direction} ramp(s) over {sym} {rng} (Δ13 {fixed(lo)}–{fixed(hi)})",
                 OUTSIDE, None, f"No {name} jump on the {direction} ramp over {sym} {rng} (paper at {sym} ≈ "
                                f"{target}).")
 
@@ -478,8 +319,8 @@ def _stable_row(d: StudyData, q: Quantity, g: str) -> Row:
         near_bound = abs(v - lo) <= tol or abs(v - hi) <= tol
         if has:
             r = s.iloc[0]
-            parts.append(f"stable at f = {_g(v)} (Δ13* {_f(r['delta_13'])}, P′ {_f(r['slope'])} ± "
-                         f"{_f(r['slope_se'])})")
+            parts.append(f"stable at f = {_g(v)} (Δ13* {fixed(r['delta_13'])}, P′ {fixed(r['slope'])} ± "
+                         f"{fixed(r['slope_se'])})")
             stable_at.append(v)
         else:
             parts.append(f"no stable {g} at f = {_g(v)}")
@@ -510,7 +351,7 @@ def _beta_row(d: StudyData, q: Quantity) -> Row:
             lv = lv[lv["settled"]]
             if len(lv):
                 _, a, b = _spread(lv["delta_13"])
-                parts.append(f"{dirn}: no jump (Δ13 {_f(a)}–{_f(b)})")
+                parts.append(f"{dirn}: no jump (Δ13 {fixed(a)}–{fixed(b)})")
             else:
                 parts.append(f"{dirn}: no settled level")
     ours = "; ".join(parts)
@@ -534,16 +375,16 @@ def _pace_row(d: StudyData, q: Quantity) -> Row:
     lv = d.levels[(~d.levels["settle"]) & d.levels["settled"] & (d.levels["gait"] == "pace")]
     if not len(lv):
         fell = [r for _, r in d.runs.iterrows() if r.get("status") != "ok"
-                and _gait_of(float(r.get("initial_delta_13") or float("nan"))) == "pace"]
+                and gait_of(float(r.get("initial_delta_13") or float("nan"))) == "pace"]
         return _not_measured(q, "no run held pace" + (f"; {len(fell)} pace start(s) fell" if fell else ""))
     if lv["value"].nunique() < 2:
         return _not_measured(q, f"pace only at f = {_fmt_values(lv['value'])}")
     m, a, b = _spread(lv["delta_13"])
     change = b - a
     verdict = WITHIN if change <= tol else OUTSIDE
-    ours = (f"Δ13 {_f(a)}–{_f(b)} rad over f {_g(lv['value'].min())}–{_g(lv['value'].max())} "
-            f"(changes by {_f(change)} rad)")
-    return _row(q, ours, verdict, change, f"Pace: Δ13 {_f(a)}–{_f(b)} rad across f (paper: barely changes).")
+    ours = (f"Δ13 {fixed(a)}–{fixed(b)} rad over f {_g(lv['value'].min())}–{_g(lv['value'].max())} "
+            f"(changes by {fixed(change)} rad)")
+    return _row(q, ours, verdict, change, f"Pace: Δ13 {fixed(a)}–{fixed(b)} rad across f (paper: barely changes).")
 
 
 def _fig8_row(d: StudyData) -> Row:
@@ -562,8 +403,8 @@ def _fig8_row(d: StudyData) -> Row:
             parts.append(f"{parameter_label(p)} {_g(v)}: fell")
             ok = False
             continue
-        u = f"up f ≈ {_f(up['at'].mean())}" if len(up) else "up: no jump"
-        w = f"down f ≈ {_f(dn['at'].mean())}" if len(dn) else "down: no jump"
+        u = f"up f ≈ {fixed(up['at'].mean())}" if len(up) else "up: no jump"
+        w = f"down f ≈ {fixed(dn['at'].mean())}" if len(dn) else "down: no jump"
         parts.append(f"{parameter_label(p)} {_g(v)}: {u}, {w}")
         if not (len(up) and len(dn) and up["at"].mean() > dn["at"].mean()):
             ok = False
@@ -572,7 +413,7 @@ def _fig8_row(d: StudyData) -> Row:
     return _row(q, ours, verdict, None, f"Body parameters: {ours}.")
 
 
-# ---- the scorecard and the headline ----------------------------------------------------------
+# ---- the scorecard ---------------------------------------------------------------------------
 
 def score(d: StudyData) -> list[Row]:
     """One row per paper quantity (REFERENCE's nine, then Fig. 8's for a nested study)."""
@@ -604,182 +445,4 @@ def scorecard_frame(rows: list[Row]) -> pd.DataFrame:
 
 def scorecard(out_dir: str | Path) -> pd.DataFrame:
     """The scorecard of a study folder: quantity, paper, ours, verdict (and the TARGETS key)."""
-    return scorecard_frame(score(load(out_dir)))
-
-
-@dataclass
-class Headline:
-    study: dict            # name, file, kind, variant, description, git commit, FMUs
-    findings: list[str]    # one sentence per measured quantity or free run
-    health: list[str]      # runs ok, failed and why, incomplete left out, pending
-    status: dict           # verdict -> count
-    ok: int = 0
-    failed: int = 0
-    verdict: str = ""      # the answer to the study's question, in one or two sentences (verdict())
-    verdict_kind: str = NOT_MEASURED   # its badge: a quadruped.paper verdict, or FELL
-
-
-#: The verdict of a run that ended early (a fall, a failure).
-FELL = "fell"
-
-
-def _gait_verdict(o: dict) -> tuple[str, str]:
-    """A settled free run against the paper's value of the gait it settled in."""
-    g = o["gait"]
-    v, spread, n = o["value"], o["spread"], o["strides"]
-    how = f"Δ13 = {_f(v, 3)} rad (spread {_f(spread, 3)} rad over the last {n} RH strides)"
-    g0 = _gait_of(float(o["initial"])) if o.get("initial") is not None and o["initial"] == o["initial"] else ""
-    left = f", having started at the paper's {g0} (Δ13₀ = {_f(o['initial'])})" if g0 in GAIT_DELTA_13 and g0 != g \
-        else ""
-    if g not in GAIT_DELTA_13:
-        what = ("its left-right pairs are not in antiphase, so it is none of the paper's symmetric gaits"
-                if g == analysis.ASYMMETRIC else
-                "none of the paper's gaits (" + ", ".join(f"{k} {x}" for k, x in GAIT_DELTA_13.items()) + ")")
-        return f"Settled at {how}{left}: {what}.", OUTSIDE
-    target, tol = TARGETS[f"{g}_delta_13"]
-    dev = float(analysis.circ_diff(v, target))
-    verdict = WITHIN if abs(dev) <= tol else OUTSIDE
-    where = "within" if verdict == WITHIN else f"{abs(dev):.2f} rad {'above' if dev > 0 else 'below'}, outside"
-    return f"{g.capitalize()} reached and settled at {how}{left}, {where} the paper's {target} ± {tol:g} rad.", verdict
-
-
-def _run_verdict(d: StudyData, o: dict) -> tuple[str, str]:
-    if o["fell"]:
-        return f"The run ended early, at t = {o['t_end']:g} s: {o['reason']}.", FELL
-    if o["settled"]:
-        return _gait_verdict(o)
-    if o["value"] != o["value"]:
-        return f"No verdict: no RH landing after {d.skip_s:g} s in {o['t_end']:g} s.", UNSETTLED
-    why = (f"only {o['strides']} RH landings after {d.skip_s:g} s, the rule needs {d.n_strides}" if o["short"] else
-           f"spread {_f(o['spread'], 3)} rad over the last {o['strides']} RH strides, the rule allows {d.tol_rad:g}"
-           if o["spread"] >= d.tol_rad else "Δ13 still drifts")
-    g = _gait_of(o["value"])
-    near = f", near the paper's {g} ({GAIT_DELTA_13[g]})" if g in GAIT_DELTA_13 else ""
-    return (f"Not settled after {o['t_end']:g} s ({why}): Δ13 ≈ {_f(o['value'], 3)} rad{near}; no verdict.",
-            UNSETTLED)
-
-
-def verdict(d: StudyData, rows: list[Row], free: list[dict]) -> tuple[str, str]:
-    """The answer to the study's question, first thing a reader sees: (text, badge verdict).
-
-    A single run: the gait it reached and settled in, its Δ13 and spread over the strides the settling
-    rule judged, against the paper's value ± tolerance; or why it has no verdict (not settled, fell).
-    A study measuring paper quantities (ramps, return maps, nested): each of its own quantities' sentence
-    and verdict. Several free runs: how many settled in which gait."""
-    if len(free) == 1 and d.kind in ("single", "grid"):
-        return _run_verdict(d, free[0])
-    own = [r for r in rows if r.key in _own_quantities(d) and r.verdict != NOT_MEASURED]
-    if own:
-        kinds = {r.verdict for r in own}
-        kind = OUTSIDE if OUTSIDE in kinds else UNSETTLED if UNSETTLED in kinds else WITHIN
-        return " ".join(f"{r.sentence.rstrip('.')}: {r.verdict}." for r in own), kind
-    if free:
-        counts = Counter(o["gait"] if o["settled"] else ("fell" if o["fell"] else "unsettled") for o in free)
-        parts = [f"{n} {g}" for g, n in counts.most_common()]
-        settled = sum(n for g, n in counts.items() if g not in ("fell", "unsettled"))
-        return f"{settled} of {len(free)} runs settled: " + ", ".join(parts) + ".", NOT_MEASURED
-    return "No paper quantity could be measured from these runs.", NOT_MEASURED
-
-
-def _study_table(man: dict) -> dict:
-    """The [study] table of the variant that ran: the file's, with [quick.study] over it for a quick run."""
-    txt = man.get("study_text", "")
-    try:
-        import tomllib
-        data = tomllib.loads(txt) if txt else {}
-    except Exception:
-        return {}
-    s = dict(data.get("study", {}))
-    if man.get("quick"):
-        s.update(data.get("quick", {}).get("study", {}))
-    return s
-
-
-def _description(man: dict) -> str:
-    return str(_study_table(man).get("description", ""))
-
-
-def duration_text(d: StudyData) -> str:
-    """How long the runs lasted, as configured (the manifest's steps × h) and as run: '10 s' or
-    'until Δ13 settles, at most 15 s (ran 8.4 s)'."""
-    cfgs = [r.get("config", {}) for r in d.manifest.get("runs", [])]
-    durations = sorted({round(c["steps"] * c["step_size_s"], 9) for c in cfgs if "steps" in c})
-    if not durations:
-        return ""
-    until = any(o.get("options", {}).get("stop_when_settled") for c in cfgs for o in c.get("observers", []))
-    span = f"{durations[0]:g} s" if len(durations) == 1 else f"{durations[0]:g}–{durations[-1]:g} s"
-    text = f"until Δ13 settles, at most {span}" if until else span + (" per run" if len(cfgs) > 1 else "")
-    ran = d.runs["sim_time_s"].dropna() if "sim_time_s" in d.runs else pd.Series(dtype=float)
-    if len(ran) == 1 and (until or float(ran.iloc[0]) < durations[0] - 1e-9):
-        text += f" (ran {float(ran.iloc[0]):g} s)"
-    return text
-
-
-def health_lines(d: StudyData) -> tuple[list[str], int, int]:
-    r = d.runs
-    ok = int((r["status"] == "ok").sum()) if len(r) else 0
-    failed = r[r["status"] != "ok"] if len(r) else r
-    total = d.n_manifest_runs
-    lines = [f"{total} run{'s' if total != 1 else ''}: {ok} ok, {len(failed)} failed"]
-    if len(failed):
-        kinds = Counter(_reason_kind(x) for x in failed["reason"])
-        lines[0] += " (" + ", ".join(f"{k}: {n}" for k, n in kinds.most_common()) + ")"
-        for _, f in failed.head(5).iterrows():
-            lines.append(f"failed {f['run_id']}: {str(f['reason'])[:200]}")
-    if d.incomplete:
-        lines.append(f"{len(d.incomplete)} incomplete run(s) left out (rerun the study to recompute them): "
-                     + "; ".join(f"run {rid} ({why})" for rid, why in d.incomplete.items()))
-    pending = total - len(r) - len(d.incomplete)
-    if pending > 0:
-        lines.append(f"{pending} run(s) not run yet (`cosim run` the study again to complete it)")
-    return lines, ok, len(failed)
-
-
-def _own_quantities(d: StudyData) -> set[str]:
-    """The quantities a study of this kind is meant to measure."""
-    if d.nested_parameters:
-        return {FIG8.key}
-    if d.has_map:
-        return {"trot_stable_f", "walk_stable_f"}
-    if d.has_levels and d.sweep == "body.f":
-        return {"trot_to_walk_f", "walk_to_trot_f"}
-    if d.has_levels and d.sweep == "controller.beta":
-        return {"beta_hysteresis"}
-    return set()
-
-
-def headline(d: StudyData, rows: list[Row] | None = None) -> Headline:
-    rows = score(d) if rows is None else rows
-    man = d.manifest
-    fmus = [f"{v.get('unit', '?')}: {Path(v.get('path', '?')).name} (sha256 {k[:12]})"
-            for k, v in man.get("fmus", {}).items()]
-    study = {"name": d.name, "file": man.get("study_file", ""), "kind": d.kind, "variant": d.variant,
-             "description": _description(man), "duration": duration_text(d),
-             "git commit": str(man.get("git_commit", "?")),
-             "FMUs": "; ".join(fmus) or "none", "swept": parameter_label(d.sweep) if d.sweep else "",
-             "analysis": (f"Δ13 {READING_TEXT[d.delta_13_reading]} (delta_13_reading = \"{d.delta_13_reading}\"); "
-                          f"a run has settled when its last {d.n_strides} RH landings after {d.skip_s:g} s lie "
-                          f"within {d.tol_rad:g} rad of their mean"
-                          + (f"; a ramp level when its last {LEVEL_N_LAST} RH landings lie within {LEVEL_TOL:g} rad"
-                             if d.has_levels else ""))}
-    findings = []
-    free = free_run_outcomes(d) if len(d.events) else []
-    if free and d.kind in ("single", "grid"):
-        findings += [run_sentence(d, o) for o in free[:6]]
-        if len(free) > 6:
-            findings.append(f"… and {len(free) - 6} more runs (table “Runs and gaits”).")
-        skip = {"trot_delta_13", "walk_delta_13", "pace_delta_13"} if len(free) <= 6 else set()
-    else:
-        skip = set()
-    findings += [r.sentence for r in rows if r.verdict != NOT_MEASURED and r.sentence and r.key not in skip]
-    own = _own_quantities(d)
-    for r in rows:   # what this kind of study is for, but could not measure: say so, and why
-        if r.key in own and r.verdict == NOT_MEASURED:
-            findings.append(f"Not measured: {r.quantity}: {r.ours.strip('— ()')}.")
-    if not findings:
-        findings.append("No paper quantity could be measured from these runs.")
-    findings = [f[:1].upper() + f[1:] for f in findings]
-    health, ok, failed = health_lines(d)
-    status = Counter(r.verdict for r in rows)
-    text, kind = verdict(d, rows, free)
-    return Headline(study, findings, health, dict(status), ok, failed, text, kind)
+    return scorecard_frame(score(study_data.load(out_dir)))

@@ -81,8 +81,8 @@ def trot(tmp_path_factory):
 
 def test_a_single_runs_report_animates_its_last_two_seconds_once(trot, tmp_path):
     import re
-    from quadruped import clips, scorecard
-    d = scorecard.load(trot)
+    from quadruped import clips, study_data
+    d = study_data.load(trot)
     clip = clips.study_clip(d)
     t_end = float(d.runs["sim_time_s"].iloc[0])
     assert clip.run_id == d.runs["run_id"].iloc[0] and (clip.t_from, clip.t_to) == (t_end - 2.0, t_end)
@@ -114,14 +114,14 @@ def test_motion_is_recorded_by_default_for_short_runs_only(tmp_path):
 
 
 def test_a_report_without_motion_says_why(tmp_path):
-    from quadruped import clips, scorecard
+    from quadruped import clips, study_data
     from quadruped.report import write_report
     study = {"study": {"name": "nomotion", "kind": "single", "duration_s": 1.0},
              "controller": {"parameters": {"ramp_time": 0.5}}, "initial": {"delta_13": 3.1},
              "record": {"motion": False, "timeseries": []}}
     (tmp_path / "s.toml").write_text(tomli_w.dumps(study))
     run_study(load_study(tmp_path / "s.toml"), tmp_path / "out", progress=False, serial=True)
-    assert clips.study_clip(scorecard.load(tmp_path / "out")) is None
+    assert clips.study_clip(study_data.load(tmp_path / "out")) is None
     html = write_report(tmp_path / "out").read_text()
     assert "<video" not in html and not (tmp_path / "out" / "animation").exists()
     assert "No animation: no run of this study recorded its motion ([record] motion; on by default for runs up " \

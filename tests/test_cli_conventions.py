@@ -119,8 +119,8 @@ def test_run_with_report_prints_the_reports_verdict(single):
     lines = r.stdout.splitlines()
     at = lines.index(f"report: {Path('results') / 's' / 'report.html'}")
     kind, said = lines[at + 1].split(": ", 1)
-    from quadruped import scorecard
-    h = scorecard.headline(scorecard.load(plain))
+    from quadruped import headline, study_data
+    h = headline.headline(study_data.load(plain))
     assert (kind, said) == (h.verdict_kind, h.verdict) and said.startswith("Not settled after 0.2 s")
     import html
     assert html.escape(said) in (plain / "report.html").read_text()

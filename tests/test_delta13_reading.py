@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadruped import analysis, scorecard
+from quadruped import analysis, headline, study_data
 from quadruped.paper import DEFAULT_DELTA_13_READING, DELTA_13_READINGS
 from quadruped.recorders import LandingRecorder
 from quadruped.study import StudyError, load_study
@@ -73,7 +73,7 @@ def test_a_study_reread_before_the_reset(quick_results, tmp_path):
     man = json.loads((dst / "manifest.json").read_text())
     man.setdefault("analysis", {})["delta_13_reading"] = "before_reset"
     (dst / "manifest.json").write_text(json.dumps(man))
-    a, b = scorecard.load(src), scorecard.load(dst)
+    a, b = study_data.load(src), study_data.load(dst)
     raw = a.events[a.events["limb"] == 3]
     assert np.allclose(b.events[b.events["limb"] == 3]["delta_13"], raw["delta_13_before_reset"])
     assert not np.allclose(raw["delta_13"], raw["delta_13_before_reset"])   # the two readings differ here
@@ -84,5 +84,5 @@ def test_a_study_reread_before_the_reset(quick_results, tmp_path):
                         abs_tol=1e-12)
     assert math.isclose(float(a.summary.iloc[0]["delta_34"]), analysis.circ_mean(rh["delta_34"][-n:]), abs_tol=1e-12)
     assert not math.isclose(float(a.summary.iloc[0]["delta_34"]), float(b.summary.iloc[0]["delta_34"]), abs_tol=1e-3)
-    assert "before φ3's reset" in scorecard.headline(b).study["analysis"]
-    assert "after φ3's reset" in scorecard.headline(a).study["analysis"]
+    assert "before φ3's reset" in headline.headline(b).study["analysis"]
+    assert "after φ3's reset" in headline.headline(a).study["analysis"]

@@ -10,7 +10,9 @@ import pytest
 
 from quadruped import paper
 from quadruped.analysis import gait_label
+from quadruped import headline as hl
 from quadruped import scorecard as sc
+from quadruped import study_data
 from quadruped.cli import main
 from quadruped.report import _tables as tables_of, human_table, tables, write_report
 
@@ -31,9 +33,10 @@ def fig7(tmp_path_factory):
 
 def data(runs=None, events=None, summary=None, levels=None, transitions=None, fixed_points=None, pairs=None,
          analysis=None):
-    d = sc.StudyData(Path("x"), {"analysis": analysis or {"n_strides": 10, "tol_rad": 0.05, "skip_s": 0.0}},
-                     runs if runs is not None else pd.DataFrame(), events if events is not None else pd.DataFrame(),
-                     summary if summary is not None else pd.DataFrame())
+    d = study_data.StudyData(Path("x"), {"analysis": analysis or {"n_strides": 10, "tol_rad": 0.05, "skip_s": 0.0}},
+                             runs if runs is not None else pd.DataFrame(),
+                             events if events is not None else pd.DataFrame(),
+                             summary if summary is not None else pd.DataFrame())
     if levels is not None:
         d.levels, d.has_levels = levels, True
         d.transitions = transitions if transitions is not None else pd.DataFrame()
@@ -56,7 +59,7 @@ def single_run(delta13, initial=3.1, rid="r1", duration=30.0, status="ok", reaso
                     for limb, lag in ((1, 0.0), (2, 0.2), (3, 0.0), (4, 0.2))], ignore_index=True)
     runs = pd.DataFrame([{"run_id": rid, "status": status, "reason": reason, "initial_delta_13": initial,
                           "sim_time_s": duration, "sweep_parameter": "", "clamp_target_delta_13": None}])
-    return runs, ev, sc.judged_summary(ev, 10, 0.05, 0.0)
+    return runs, ev, study_data.judged_summary(ev, 10, 0.05, 0.0)
 
 
 def test_a_settled_trot_is_within_tolerance_with_its_number():
@@ -64,7 +67,7 @@ def test_a_settled_trot_is_within_tolerance_with_its_number():
     r = rows_by_key(data(runs, ev, summ))
     assert r["trot_delta_13"].verdict == paper.WITHIN and "3.09" in r["trot_delta_13"].ours
     assert r["walk_delta_13"].verdict == paper.NOT_MEASURED
-    h = sc.headline(data(runs, ev, summ))
+    h = hl.headline(data(runs, ev, summ))
     assert any("settles at Δ13 = 3.090 rad (spread 0.000 rad over the last 10 RH strides): trot (paper 3.1)" in s
                for s in h.findings), h.findings
 
@@ -93,7 +96,7 @@ def test_the_verdict_answers_the_question_in_words(case):
         "wanders": lambda: single_run(3.128 + 0.08 * np.sin(np.arange(30)), duration=12.0),
         "fell": lambda: single_run(np.full(12, 3.1), status="failed", reason="fall: body height 0.04 m at t = 5 s"),
     }[case]()
-    h = sc.headline(data(runs, ev, summ))
+    h = hl.headline(data(runs, ev, summ))
     expected = {
         "within": (paper.WITHIN, "Trot reached and settled at Δ13 = 3.090 rad (spread 0.000 rad over the last 10 RH "
                                  "strides), within the paper's 3.1 ± 0.15 rad."),
@@ -105,7 +108,7 @@ def test_the_verdict_answers_the_question_in_words(case):
         "too short": (paper.UNSETTLED, "Not settled after 3.4 s (only 8 RH landings after 0 s, the rule needs 10): "
                                        "Δ13 ≈ 3.120 rad, near the paper's trot (3.1); no verdict."),
         "wanders": (paper.UNSETTLED, None),
-        "fell": (sc.FELL, "The run ended early, at t = 30 s: fall: body height 0.04 m at t = 5 s."),
+        "fell": (hl.FELL, "The run ended early, at t = 30 s: fall: body height 0.04 m at t = 5 s."),
     }[case]
     assert h.verdict_kind == expected[0], h.verdict
     if expected[1]:
@@ -127,7 +130,7 @@ def test_a_short_run_has_its_numbers_in_the_table_as_in_the_headline():
     h = human_table("gait", tables_of(d)["gait"], skip_s=3.0)
     assert h["Δ13 (rad)"].iloc[0] == s["delta_13"] and h["spread (rad)"].iloc[0] == s["spread"]
     assert h["RH landings after 3 s"].iloc[0] == 8 and h["strides judged"].iloc[0] == 8
-    head = sc.headline(d)
+    head = hl.headline(d)
     assert f"Δ13 ≈ {s['delta_13']:.3f} rad" in head.verdict
     assert any(f"reaches Δ13 {s['delta_13']:.3f} rad" in x and f"spread {s['spread']:.3f} rad" in x
                for x in head.findings), head.findings
@@ -169,7 +172,7 @@ def test_transitions_near_the_paper_are_within_far_ones_outside_missing_ones_out
     r = rows_by_key(f_ramps(up_jump_at=2.45))
     assert r["trot_to_walk_f"].verdict == paper.OUTSIDE and "f ≈ 2.4" in r["trot_to_walk_f"].ours
     assert r["walk_to_trot_f"].verdict == paper.OUTSIDE and "no walk → trot jump" in r["walk_to_trot_f"].ours
-    h = sc.headline(f_ramps(up_jump_at=2.95, down_jump_at=2.25))
+    h = hl.headline(f_ramps(up_jump_at=2.95, down_jump_at=2.25))
     assert any(s.startswith("Trot → walk at f ≈ 2.95") and "on the up ramp (paper 3.0)" in s for s in h.findings)
 
 
