@@ -101,7 +101,7 @@ def main(argv=None) -> int:
     targets = _targets()
     dist = distances(samples, targets)
     params = list(info["parameters"])
-    options = [p for p in params if samples[p].dtype == object]
+    options = [p for p in params if not pd.api.types.is_numeric_dtype(samples[p])]
     print(f"## {a.folder.name}: {info['evaluations']} evaluations, {info['runs']} runs, "
           f"{info['trajectories']} trajectories, search body {info.get('search_body', 'exudyn')}\n")
     print("### Ranking\n\n" + ranking(sens) + "\n")
