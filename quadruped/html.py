@@ -93,26 +93,28 @@ def cell(v, col: str) -> tuple[str, bool]:
 
 
 
+def td(v, column: str, short_run: bool = True) -> str:
+    """One table cell: a run id as code (shortened to 8 characters, its full id on hover, unless
+    ``short_run`` is false), a verdict as its badge, a number right-aligned, a long text wrapped."""
+    if column == "run" and isinstance(v, str) and len(v) > 8:
+        return (f"<td><code title='{escape(v)}'>{escape(v[:8])}</code></td>" if short_run
+                else f"<td><code>{escape(v)}</code></td>")
+    if column == "verdict":
+        return f"<td>{verdict_badge(str(v))}</td>"
+    t, num = cell(v, column)
+    kind = " class='num'" if num else (" class='txt'" if len(t) > 24 else "")
+    return f"<td{kind}>{t}</td>"
+
+
 def table(df: pd.DataFrame, cls: str = "t", row_class: Callable[[pd.Series], str] | None = None) -> str:
     """A DataFrame as an HTML table: numbers right-aligned, a run id shortened (its full id on hover),
     a verdict column as badges; ``row_class`` gives a row its CSS class."""
     head = "".join(f"<th>{escape(str(c))}</th>" for c in df.columns)
     body = []
     for _, r in df.iterrows():
-        cells = []
-        for c in df.columns:
-            v = r[c]
-            if c == "run" and isinstance(v, str) and len(v) > 8:
-                cells.append(f"<td><code title='{escape(v)}'>{escape(v[:8])}</code></td>")
-                continue
-            if c == "verdict":
-                cells.append(f"<td>{verdict_badge(str(v))}</td>")
-                continue
-            t, num = cell(v, str(c))
-            kind = " class='num'" if num else (" class='txt'" if len(t) > 24 else "")
-            cells.append(f"<td{kind}>{t}</td>")
+        cells = "".join(td(r[c], str(c)) for c in df.columns)
         rc = row_class(r) if row_class else ""
-        body.append(f"<tr{f' class={chr(39)}{rc}{chr(39)}' if rc else ''}>" + "".join(cells) + "</tr>")
+        body.append(f"<tr{f' class={chr(39)}{rc}{chr(39)}' if rc else ''}>" + cells + "</tr>")
     return (f"<div class='wrap'><table class='{cls}'><thead><tr>{head}</tr></thead><tbody>" + "".join(body)
             + "</tbody></table></div>")
 
@@ -121,14 +123,7 @@ def record_table(df: pd.DataFrame, cls: str = "t record") -> str:
     """A one-row DataFrame as a two-column table, one row per column (name, value): what a table of a
     single run is on a narrow screen, where a dozen columns side by side do not fit."""
     r = df.iloc[0]
-    rows = []
-    for c in df.columns:
-        v = r[c]
-        if c == "run" and isinstance(v, str) and len(v) > 8:
-            rows.append(f"<tr><th>{escape(str(c))}</th><td><code>{escape(v)}</code></td></tr>")
-            continue
-        text, num = cell(v, str(c))
-        rows.append(f"<tr><th>{escape(str(c))}</th><td{' class=num' if num else ''}>{text}</td></tr>")
+    rows = [f"<tr><th>{escape(str(c))}</th>{td(r[c], str(c), short_run=False)}</tr>" for c in df.columns]
     return f"<div class='wrap'><table class='{cls}'><tbody>" + "".join(rows) + "</tbody></table></div>"
 
 
