@@ -65,7 +65,8 @@ def _run_verdict(d: StudyData, o: dict) -> tuple[str, str]:
         return _gait_verdict(o)
     if o["value"] != o["value"]:
         return f"No verdict: no RH landing after {d.skip_s:g} s in {o['t_end']:g} s.", UNSETTLED
-    why = (f"only {o['strides']} RH landings after {d.skip_s:g} s, the rule needs {d.n_strides}" if o["short"] else
+    landings = f"{o['strides']} RH landing{'' if o['strides'] == 1 else 's'}"
+    why = (f"only {landings} after {d.skip_s:g} s, the rule needs {d.n_strides}" if o["short"] else
            f"spread {fixed(o['spread'], 3)} rad over the last {o['strides']} RH strides, the rule allows {d.tol_rad:g}"
            if o["spread"] >= d.tol_rad else "Δ13 still drifts")
     g = gait_of(o["value"])

@@ -121,7 +121,7 @@ def test_run_with_report_prints_the_reports_verdict(single):
     kind, said = lines[at + 1].split(": ", 1)
     from quadruped import headline, study_data
     h = headline.headline(study_data.load(plain))
-    assert (kind, said) == (h.verdict_kind, h.verdict) and said.startswith("Not settled after 0.2 s")
+    assert (kind, said) == (h.verdict_kind, h.verdict) and said.startswith("Not settled after 0.2 s (only 1 RH landing after 0 s")
     import html
     assert html.escape(said) in (plain / "report.html").read_text()
 

@@ -93,7 +93,9 @@ def test_rerun_resumes_without_recomputing(short_study, short_result, capsys):
     before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts}
     run_study(load_study(short_study), short_result, progress=True, stream=s)
     assert "1 of 1 runs already complete" in s.getvalue()
-    assert len(parts) == 3 and {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts} == before
+    # the run's part: its record, events, time series and motion (recorded by default for short runs)
+    assert {p.name for p in parts} == {"run.json", "events.parquet", "timeseries.parquet", "motion.parquet"}
+    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in parts} == before
 
 
 def test_bad_body_parameter_fails_the_run_with_a_reason(tmp_path, cpg_fmu):
