@@ -120,7 +120,6 @@ def test_unknown_parameter_for_a_swapped_controller_lists_its_parameters(tmp_pat
     # refused when the study is loaded, before anything runs (a run is never started with it)
     with pytest.raises(StudyError, match="has no parameter 'K_1_2'"):
         load_study(p)
-    assert "K_all" in runs.loc[0, "reason"]
 
 
 @pytest.mark.parametrize("controller", ["KuramotoCPG", "PyOpenLoopGait", "PhaseResetCPG"])
