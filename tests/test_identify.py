@@ -304,3 +304,38 @@ def test_bad_calibration_starts_name_the_field(tmp_path, capsys, start, field, w
     assert cosim_main(["validate", str(p)]) == 2
     err = capsys.readouterr().err
     assert field in err and words in err and "Traceback" not in err
+
+
+def test_a_calibration_continues_on_another_machine_from_its_ledger(tmp_path, capsys):
+    """A results folder does not outlive its machine; its trials.json does (it is small enough to
+    commit). A new folder seeded from the ledger of 4 trials and continued to 8 has the 8 trials of a
+    calibration asked for 8 at once, bit for bit, and evaluates only the new batch. A ledger from another
+    model is refused, naming the field."""
+    four = _write(tmp_path, "cal4.toml", CAL.replace("TRIALS", "4"))
+    eight = _write(tmp_path, "cal8.toml", CAL.replace("TRIALS", "8"))
+    first, whole, moved = tmp_path / "first", tmp_path / "whole", tmp_path / "moved"
+    assert cosim_main(["run", str(four), "--out", str(first), "--no-progress", "--serial"]) == 0
+    (tmp_path / "ledger.json").write_bytes((first / "trials.json").read_bytes())
+    import shutil
+    shutil.rmtree(first)  # the machine is gone
+    resumed = _write(tmp_path, "resumed.toml",
+                     CAL.replace("TRIALS", "8").replace("seed = 5", 'seed = 5\nresume_from = "ledger.json"'))
+    assert cosim_main(["run", str(resumed), "--out", str(moved), "--no-progress", "--serial"]) == 0
+    assert "4 trials from the ledger" in capsys.readouterr().err
+    assert cosim_main(["run", str(eight), "--out", str(whole), "--no-progress", "--serial"]) == 0
+    cols = ["trial", "param.q.x", "metric.y", "score", "batch"]
+    a, b = pd.read_parquet(whole / "calibration.parquet"), pd.read_parquet(moved / "calibration.parquet")
+    assert len(b) == 8 and b["batch"].tolist() == [0] * 4 + [1] * 4
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+    assert sorted(p.name for p in (moved / "evaluations").iterdir()) == ["batch-001"]  # batch 0 not recomputed
+    import json
+    assert len(json.loads((moved / "trials.json").read_text())["trials"]) == 8
+    stale = _write(tmp_path, "stale.toml", resumed.read_text().replace("a = 1.0, b = 0.0", "a = 1.0, b = 0.5"))
+    assert cosim_main(["run", str(stale), "--out", str(tmp_path / "stale"), "--no-progress", "--serial"]) == 2
+    err = capsys.readouterr().err
+    assert "calibrate.resume_from" in err and "another identity" in err and "another model" in err
+    assert "Traceback" not in err
+    missing = _write(tmp_path, "missing.toml", resumed.read_text().replace("ledger.json", "nowhere.json"))
+    assert cosim_main(["validate", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert str(missing) in err and "calibrate.resume_from" in err and "nowhere.json" in err

@@ -2,7 +2,9 @@
 ``[calibrate.parameters]``; each trial's score is the distance D of its metrics to
 ``[calibrate.targets]`` (quadruped.identify.targets). Trials run ``batch`` at a time (ask and tell),
 each batch of evaluations one cosim batch in ``evaluations/batch-K/`` (resumable); the optimisation
-lives in ``optuna.journal`` in the results folder; each batch's sampler is seeded with seed + K."""
+lives in ``optuna.journal`` in the results folder; each batch's sampler is seeded with seed + K.
+After every batch the trials are also written to ``trials.json`` (quadruped.identify.ledger), which
+``resume_from`` continues from on another machine."""
 from __future__ import annotations
 
 import json
@@ -21,6 +23,7 @@ from .. import metrics as M
 from .. import parameters as P
 from .evaluations import (NOTE, SETTLED, SPREAD, Evaluations, cached, evaluation_cost_s, evaluations_batch,
                           metric_values, plan_evaluations, search_study)
+from .ledger import LEDGER_FILE, read_ledger, seed_journal, write_ledger
 from .space import IdentifyError, Space, parse_space, probe_params
 from .targets import ANGLE_KINDS, Target, parse_targets, score
 
@@ -39,6 +42,9 @@ class CalibrationPlan:
     #: settings evaluated first, before the sampler proposes any ([[calibrate.start]]): a previous best
     #: or a published fit, so that the calibration's own table scores them under today's protocols
     start: tuple[dict[str, Any], ...] = ()
+    #: a trial ledger (quadruped.identify.ledger) that a new folder's journal is seeded from: a
+    #: calibration continued on another machine
+    resume_from: Path | None = None
 
 
 def parse_start(table: Any, space: Space) -> tuple[dict[str, Any], ...]:
@@ -92,7 +98,17 @@ def calibration_plan(study) -> CalibrationPlan:
     start = parse_start(t.get("start"), space)
     if len(start) > trials:
         raise IdentifyError("calibrate.start", f"{len(start)} starts, more than the {trials} trials")
-    return CalibrationPlan(space, targets, sampler, trials, batch, seed, body, min(rescore, trials), start)
+    resume_from = None
+    if "resume_from" in t:
+        r = t["resume_from"]
+        if not isinstance(r, str) or not r:
+            raise IdentifyError("calibrate.resume_from", f"must be the path of a trials.json, got {r!r}")
+        resume_from = (Path(study.path).parent / r).resolve()
+        if not resume_from.is_file():
+            raise IdentifyError("calibrate.resume_from", f"{resume_from}: no such file (a {LEDGER_FILE} written "
+                                                         f"by a calibration's cosim run)")
+    return CalibrationPlan(space, targets, sampler, trials, batch, seed, body, min(rescore, trials), start,
+                           resume_from)
 
 
 def probe_evaluations(study) -> Evaluations:
@@ -131,8 +147,8 @@ def open_calibration(out_dir: Path, name: str, plan: CalibrationPlan):
                                sampler=_sampler(plan, 0))
 
 
-#: the [calibrate] fields that say when to stop, not what a trial is
-STOPPING = ("trials", "rescore_best")
+#: the [calibrate] fields that say when to stop, or where earlier trials come from, not what a trial is
+STOPPING = ("trials", "rescore_best", "resume_from")
 
 
 def _identity(study, plan: CalibrationPlan) -> dict:
@@ -180,7 +196,7 @@ def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force
     dest = out_dir / "superseded" / time.strftime("%Y%m%dT%H%M%S")
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("calibration.json", "optuna.journal", "evaluations", "calibration.parquet", "best.toml", RESCORE_FILE,
-                 "manifest.json", "parts"):
+                 LEDGER_FILE, "manifest.json", "parts"):
         if (out_dir / name).exists():
             shutil.move(str(out_dir / name), str(dest / name))
     stream.write(f"--force: set aside the old calibration of {out_dir} in {dest}\n")
@@ -220,6 +236,16 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                                                                                      plan.targets])}},
                    out_dir / "calibration.json")
         ostudy = open_calibration(out_dir, study.name, plan)
+        identity = _identity(study, plan)
+        if plan.resume_from is not None:
+            try:
+                added = seed_journal(ostudy, read_ledger(plan.resume_from, identity, "calibrate.resume_from"),
+                                     plan.space, "calibrate.resume_from")
+            except IdentifyError as e:
+                from ..study.errors import StudyError
+                raise StudyError(study.path, e.field, e.message) from None
+            if added:
+                stream.write(f"calibration: {added} trials from the ledger {plan.resume_from}\n")
         if plan.start and not ostudy.get_trials(deepcopy=False):  # once: the journal keeps them queued
             for setting in plan.start:
                 ostudy.enqueue_trial(setting)
@@ -257,10 +283,12 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
                                       **{f"note.{t.spec.name}": str(row[t.spec.name + NOTE]) for t in plan.targets},
                                       "batch": k})
                 ostudy.tell(num, score(plan.targets, measured, settled))
+            write_ledger(ostudy, identity, out_dir / LEDGER_FILE)
         if plan.rescore_best:
             write_parquet(_rescore(study, plan, ostudy, out_dir, about, stream, force, kw), out_dir / RESCORE_FILE)
         table = calibration_table(ostudy, plan, out_dir)
         write_parquet(table, out_dir / "calibration.parquet")
+        write_ledger(ostudy, identity, out_dir / LEDGER_FILE)
         write_best(table, plan, out_dir / "best.toml")
     return table
 

@@ -42,7 +42,8 @@ class CalibrateKind(IdentifyKind):
     name = "calibrate"
     table = "calibrate"
     schema = {"sampler": str, "trials": int, "batch": int, "seed": int, "parameters": dict,
-              "targets": (dict, str), "search_body": str, "rescore_best": int, "start": list}
+              "targets": (dict, str), "search_body": str, "rescore_best": int, "start": list,
+              "resume_from": str}
     replaced_whole = ("parameters", "targets", "start")
 
     def evaluations(self, study) -> Evaluations:
