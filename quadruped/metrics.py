@@ -423,6 +423,10 @@ def parse_metric(name: str, table: Any, where: str) -> MetricSpec:
                 raise MetricError(f"{where}.{side}", f"must be {{gait = one of {', '.join(GAIT_WINDOWS)}, "
                                                      f"delta_13 = a start (rad), and 'UNIT.NAME' parameters}}, "
                                                      f"got {s!r}")
+    if "duration_s" in options and "after_s" in options and options["after_s"] >= options["duration_s"]:
+        raise MetricError(f"{where}.after_s", f"the landings are read after {options['after_s']:g} s, but the run "
+                                              f"lasts duration_s = {options['duration_s']:g} s: nothing would be "
+                                              f"read (set after_s below duration_s)")
     if "duration_s" in options and "min_s" in options and options["min_s"] > options["duration_s"]:
         raise MetricError(f"{where}.min_s", f"must not exceed duration_s ({options['duration_s']}), got "
                                             f"{options['min_s']}")

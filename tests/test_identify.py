@@ -339,3 +339,16 @@ def test_a_calibration_continues_on_another_machine_from_its_ledger(tmp_path, ca
     assert cosim_main(["validate", str(missing)]) == 2
     err = capsys.readouterr().err
     assert str(missing) in err and "calibrate.resume_from" in err and "nowhere.json" in err
+
+
+def test_an_attractor_that_reads_nothing_is_refused(tmp_path, capsys):
+    """An attractor reads the landings after after_s (10 s by default): one that lasts less would
+    measure nothing in every trial, so validation refuses it and names the option."""
+    text = CAL.replace("TRIALS", "4").replace(
+        'targets = {y = {metric = "final", variable = "q.y", duration_s = 0.01, value = 2.25, tol = 0.05}}',
+        'targets = {trot = {metric = "attractor", delta_13 = 3.1, duration_s = 2.0, value = 3.1, tol = 0.15}}')
+    p = _write(tmp_path, "short.toml", text)
+    assert cosim_main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert str(p) in err and "calibrate.targets.trot.after_s" in err and "lasts duration_s = 2 s" in err
+    assert "Traceback" not in err

@@ -121,7 +121,9 @@ trajectories = 2
 levels = 4
 seed = 1
 parameters = {{ "body.f" = [2.2, 3.0], "body.kappa_leg" = [8.0, 12.0] }}
-metrics = {{ trot = {{ metric = "attractor", duration_s = 2.0, delta_13 = 3.1, n_strides = 2 }} }}
+# min_s = duration_s: both schemes run the whole 2 s (a run that stops once settled ends where its own
+# landings say, so its length would differ by a stride); after_s < duration_s, or nothing is read
+metrics = {{ trot = {{ metric = "attractor", duration_s = 2.0, min_s = 2.0, after_s = 0.8, delta_13 = 3.1, n_strides = 2 }} }}
 """
 
 CALIBRATE = """
@@ -139,7 +141,9 @@ trials = 2
 batch = 2
 seed = 3
 parameters = {{ "body.f" = [2.2, 3.0] }}
-targets = {{ trot = {{ metric = "attractor", duration_s = 2.0, delta_13 = 3.1, n_strides = 2, value = 3.1, tol = 0.15 }} }}
+# min_s = duration_s: both schemes run the whole 2 s (a run that stops once settled ends where its own
+# landings say, so its length would differ by a stride); after_s < duration_s, or nothing is read
+targets = {{ trot = {{ metric = "attractor", duration_s = 2.0, min_s = 2.0, after_s = 0.8, delta_13 = 3.1, n_strides = 2, value = 3.1, tol = 0.15 }} }}
 """
 
 

@@ -17,6 +17,15 @@ ROOT = Path(__file__).resolve().parent.parent
 H = 1e-4
 
 
+def _quick_steps() -> int:
+    from quadruped.study import load_study
+    return load_study(ROOT / "studies" / "trot.toml", quick=True).runs()[0].steps
+
+
+#: the steps of studies/trot.toml's quick run (its duration is the study's to choose)
+QUICK_STEPS = _quick_steps()
+
+
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     """studies/trot.toml's quick run: run in-process, and exported as SSP."""
@@ -36,7 +45,8 @@ def test_fmpy_reads_it_and_the_ssp_schemas_accept_it(exported):
     comps = {c.name: c for c in ssd.system.elements}
     assert set(comps) == {"body", "controller"}
     assert comps["body"].source == "resources/QuadrupedBody.fmu"
-    assert len(ssd.system.connections) == 12  # 8 joint targets, 4 contacts
+    # 8 joint targets, 4 contacts, and the 8 measured joint angles the CPG's landing-position option reads
+    assert len(ssd.system.connections) == 20
     schemas = Path(fmpy.__file__).parent / "ssp" / "schema"
     z = zipfile.ZipFile(ssp)
     ssd_xsd = etree.XMLSchema(file=str(schemas / "SystemStructureDescription.xsd"))
@@ -167,7 +177,7 @@ def test_cosim_validate_checks_an_ssp_file_as_run_does(exported, tmp_path, capsy
     ssp = exported / "trot.ssp"
     assert cosim_main(["validate", str(ssp)]) == 0
     out = capsys.readouterr().out
-    assert "valid (SSP 1.0, 1 run: 60000 steps of 0.0001 s, gauss-seidel; body QuadrupedBody.fmu, controller " \
+    assert f"valid (SSP 1.0, 1 run: {QUICK_STEPS} steps of 0.0001 s, gauss-seidel; body QuadrupedBody.fmu, controller " \
            "PhaseResetCPG.fmu)" in out
     cases = {  # each broken file: what the error must name
         "schema": ({"resources/controller.ssv": [(b'<ssv:Real value="0.3"', b'<ssv:Real value="fast"')]},
@@ -210,7 +220,7 @@ def test_cosim_inspect_lists_an_ssp_files_contents(exported, capsys):
         data = z.read(member)
         line = next(ln for ln in out.splitlines() if ln.strip().startswith(comp + " "))
         assert member in line and f"{len(data)} bytes" in line and hashlib.sha256(data).hexdigest() in line
-    assert "connections (12):" in out and "body.contact_3 -> controller.contact_3" in out
+    assert "connections (20):" in out and "body.theta_2_1 -> controller.theta_2_1" in out and "body.contact_3 -> controller.contact_3" in out
     assert "base step 0.0001 s (OSP annotation)" in out
     assert "controller: 'trot' (resources/controller.ssv)" in out and "body: 'trot' (resources/body.ssv)" in out
     assert "T_st = 0.3 (Real, s)" in out and "f = 2.6 (Real, Hz)" in out
@@ -245,7 +255,7 @@ def test_without_our_annotation_the_step_is_libcosims(exported, tmp_path):
     ours = re.search(rb'<ssc:Annotation type="org.quadruped-cosim.run">.*?</ssc:Annotation>', ssd).group(0)
     plain = edited(exported / "trot.ssp", tmp_path / "plain.ssp", {"SystemStructure.ssd": [(ours, b"")]})
     cfg = ssp_run_config(plain, tmp_path / "x1")
-    assert (cfg.step_size_s, cfg.steps, cfg.scheme, cfg.order) == (H, 60000, "gauss-seidel", ("body", "controller"))
+    assert (cfg.step_size_s, cfg.steps, cfg.scheme, cfg.order) == (H, QUICK_STEPS, "gauss-seidel", ("body", "controller"))
     coarse = edited(plain, tmp_path / "coarse.ssp", {"SystemStructure.ssd": [(b'baseStepSize="0.0001"',
                                                                               b'baseStepSize="0.0002"')]})
     assert ssp_run_config(coarse, tmp_path / "x2").step_size_s == 2e-4
