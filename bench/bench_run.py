@@ -123,14 +123,16 @@ def study_text(path: Path, body_type: str = "", body_params: str = "") -> str:
     return text
 
 
-def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), record: str = "", **kw):
+def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), record: str = "", duration_s: float | None = None,
+                **kw):
     import pandas as pd
     from quadruped.runs import run_study
     from quadruped.study import load_study
+    from quadruped.study.overrides import from_options
     text = study_text(path, *body)
     if record:  # a line of the study's [record] table, as a user writes it
         text = text.replace("[record]\n", f"[record]\n{record}\n", 1)
-    study = load_study(path, quick=quick, text=text)
+    study = load_study(path, quick=quick, text=text, overrides=from_options(duration_s=duration_s))
     t0 = time.perf_counter()
     store = run_study(study, out, progress=False, **kw)
     wall = time.perf_counter() - t0
@@ -139,9 +141,18 @@ def _study_runs(path: Path, quick: bool, out: Path, body=("", ""), record: str =
     return wall, runs
 
 
+def warm_up(body=("", "")) -> None:
+    """A 0.2 s quick trot with the body in the shared run process first: what a user's second run finds there
+    (numba's kernels compiled or loaded from their cache, modules imported), so that the measured
+    runs compare steps, not one-off start-up."""
+    with tempfile.TemporaryDirectory() as d:
+        _study_runs(ROOT / "studies" / "trot.toml", True, Path(d) / "o", body=body, serial=True, duration_s=0.2)
+
+
 def real_runs(path: Path, quick: bool, body=("", ""), record: str = "") -> dict:
     from cosim.child import shared_child
     child = shared_child()
+    warm_up(body)
     bare0 = child.call("bench_run:bare_tree_us")
     with tempfile.TemporaryDirectory() as d:
         wall, runs = _study_runs(path, quick, Path(d) / "o", body=body, serial=True, record=record)
