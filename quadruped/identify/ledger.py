@@ -46,9 +46,12 @@ def ledger_rows(ostudy) -> list[dict[str, Any]]:
 
 def write_ledger(ostudy, identity: dict, path: Path) -> Path:
     """The ledger of ``ostudy``, written atomically (a kill leaves the previous one whole)."""
-    doc = {"format": FORMAT, "identity": json.loads(json.dumps(identity, default=str)), "trials": ledger_rows(ostudy)}
+    head = {"format": FORMAT, "identity": json.loads(json.dumps(identity, default=str))}
+    # one trial per line: a continued calibration's ledger differs from the last one by added lines
+    lines = [json.dumps(r, sort_keys=True, separators=(",", ":")) for r in ledger_rows(ostudy)]
+    text = json.dumps(head, sort_keys=True)[:-1] + ', "trials": [\n' + ",\n".join(lines) + "\n]}\n"
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
     return path
 
