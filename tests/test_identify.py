@@ -352,3 +352,21 @@ def test_an_attractor_that_reads_nothing_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(p) in err and "calibrate.targets.trot.after_s" in err and "lasts duration_s = 2 s" in err
     assert "Traceback" not in err
+
+
+def test_a_change_to_the_scoring_code_makes_a_calibrations_trials_stale(tmp_path, capsys, monkeypatch):
+    """A told trial keeps the score the metrics code gave it: the folder's identity carries that code's
+    source, so a calibration continued after the scoring changed is refused, as is its ledger."""
+    from quadruped.identify import calibrate as C
+    study_file = _write(tmp_path, "cal.toml", CAL.replace("TRIALS", "4"))
+    out = tmp_path / "out"
+    assert cosim_main(["run", str(study_file), "--out", str(out), "--no-progress", "--serial"]) == 0
+    (tmp_path / "ledger.json").write_bytes((out / "trials.json").read_bytes())
+    monkeypatch.setattr(C, "scoring_source", lambda: "another scoring")
+    assert cosim_main(["run", str(study_file), "--out", str(out), "--no-progress", "--serial"]) == 2
+    assert "the scoring changed" in capsys.readouterr().err
+    resumed = _write(tmp_path, "resumed.toml", CAL.replace("TRIALS", "8").replace(
+        "seed = 5", 'seed = 5\nresume_from = "ledger.json"'))
+    assert cosim_main(["run", str(resumed), "--out", str(tmp_path / "new"), "--no-progress", "--serial"]) == 2
+    err = capsys.readouterr().err
+    assert "calibrate.resume_from" in err and "other scoring code" in err and "Traceback" not in err

@@ -152,14 +152,26 @@ STOPPING = ("trials", "rescore_best", "resume_from")
 
 
 def _identity(study, plan: CalibrationPlan) -> dict:
-    """What the folder's trials depend on: the calibration table and the probe evaluation's run ids
+    """What the folder's trials depend on: the calibration table, the probe evaluation's run ids
     (those carry the units' code, FMU hashes, defaults and the orchestrator; only the trials'
-    parameters differ between trials). Not the number of trials nor of the trials re-scored: trial N is
+    parameters differ between trials) and the scoring code's source (SCORING_MODULES). Not the number of trials nor of the trials re-scored: trial N is
     the same whatever the total (each batch's sampler is seeded by its batch number), so a calibration
     can be continued to more trials, or closed early, on the same journal."""
     table = {k: v for k, v in study.data["calibrate"].items() if k not in STOPPING}
     return {"calibrate": table, "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
-            "study": study.name}
+            "scoring": scoring_source(), "study": study.name}
+
+
+#: the modules that turn a trial's runs into its metrics and score: a trial told to the journal keeps
+#: the score they gave, so a change to any of them makes the folder's (and a ledger's) trials stale
+SCORING_MODULES = ("metrics.py", "analysis.py", "hysteresis.py", "paper.py", "identify/targets.py",
+                   "identify/evaluations.py")
+
+
+def scoring_source() -> str:
+    from cosim.identity import source_hash
+    here = Path(__file__).resolve().parent.parent
+    return source_hash(tuple(str(here / m) for m in SCORING_MODULES))
 
 
 def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force: bool, stream) -> None:
@@ -187,6 +199,9 @@ def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force
             why.append(f"study '{oi.get('study')}' is not '{new['study']}'")
         if oi.get("calibrate") != json.loads(json.dumps(new["calibrate"])):
             why.append("the [calibrate] table changed")
+        if oi.get("scoring") != new["scoring"]:
+            why.append("the scoring changed (the code that turns runs into metrics and scores: "
+                       + ", ".join(SCORING_MODULES) + ")")
         if oi.get("probe_run_ids") != new["probe_run_ids"]:
             why.append("the model changed (units' code, FMUs, defaults or the orchestrator: the probe "
                        "evaluation's runs have other identities)")

@@ -11,7 +11,8 @@ uninterrupted calibration would make (each batch's sampler is seeded by its batc
 ``cosim run`` rewrites ``trials.json`` in the results folder after every batch (nothing told is
 lost); ``[calibrate] resume_from = "FILE"`` (relative to the study file) seeds a new folder's journal
 from such a file. The ledger carries the calibration's identity and is refused when it differs (its
-trials would be stale): another model, another [calibrate] table or another study."""
+trials would be stale): another model, other scoring code, another [calibrate] table or another
+study."""
 from __future__ import annotations
 
 import json
@@ -72,7 +73,9 @@ def read_ledger(path: Path, identity: dict, where: str) -> list[dict[str, Any]]:
     if old != mine:
         why = [what for key, what in (("study", "another study"), ("calibrate", "another [calibrate] table"),
                                       ("probe_run_ids", "another model (units' code, FMUs, defaults or the "
-                                                        "orchestrator)")) if old.get(key) != mine.get(key)]
+                                                        "orchestrator)"),
+                                      ("scoring", "other scoring code (metrics, analysis, targets)"))
+               if old.get(key) != mine.get(key)]
         raise IdentifyError(where, f"{path}: its trials were computed under another identity "
                                    f"({'; '.join(why) or 'different'}); they would be stale")
     numbers = [r.get("number") for r in doc["trials"]]
