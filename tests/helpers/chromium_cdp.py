@@ -12,6 +12,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -121,6 +122,15 @@ CHECK_JS = """
 """
 
 
+def _die_with_parent() -> None:
+    """In the browser's process before exec: SIGKILL it when the test process dies (a killed pytest
+    runs no finally block, and a headless browser left behind keeps a core busy)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+
+
 def inspect_page(url: str, width: int = 1280, height: int = 900, timeout: float = 90,
                  chromium: str | None = None, log: Path | None = None, script: str | None = None) -> PageReport:
     """Load ``url`` at ``width`` px and report what a person would see; ``script``, an expression that
@@ -132,7 +142,7 @@ def inspect_page(url: str, width: int = 1280, height: int = 900, timeout: float 
     errf = open(log, "wb") if log else subprocess.DEVNULL
     proc = subprocess.Popen([exe, *FLAGS, f"--user-data-dir={profile}", f"--window-size={width},{height}",
                              "about:blank"], stdout=subprocess.DEVNULL, stderr=errf, stdin=subprocess.DEVNULL,
-                            env={**os.environ, "LANG": "C.UTF-8"})
+                            env={**os.environ, "LANG": "C.UTF-8"}, preexec_fn=_die_with_parent)
     cdp = None
     try:
         port_file = Path(profile) / "DevToolsActivePort"
