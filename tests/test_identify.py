@@ -333,7 +333,7 @@ def test_a_calibration_continues_on_another_machine_from_its_ledger(tmp_path, ca
     stale = _write(tmp_path, "stale.toml", resumed.read_text().replace("a = 1.0, b = 0.0", "a = 1.0, b = 0.5"))
     assert cosim_main(["run", str(stale), "--out", str(tmp_path / "stale"), "--no-progress", "--serial"]) == 2
     err = capsys.readouterr().err
-    assert "calibrate.resume_from" in err and "another identity" in err and "another model" in err
+    assert "calibrate.resume_from" in err and "another identity" in err and "the model changed" in err
     assert "Traceback" not in err
     missing = _write(tmp_path, "missing.toml", resumed.read_text().replace("ledger.json", "nowhere.json"))
     assert cosim_main(["validate", str(missing)]) == 2
@@ -369,4 +369,4 @@ def test_a_change_to_the_scoring_code_makes_a_calibrations_trials_stale(tmp_path
         "seed = 5", 'seed = 5\nresume_from = "ledger.json"'))
     assert cosim_main(["run", str(resumed), "--out", str(tmp_path / "new"), "--no-progress", "--serial"]) == 2
     err = capsys.readouterr().err
-    assert "calibrate.resume_from" in err and "other scoring code" in err and "Traceback" not in err
+    assert "calibrate.resume_from" in err and "the scoring changed" in err and "Traceback" not in err

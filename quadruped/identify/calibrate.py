@@ -23,7 +23,7 @@ from .. import metrics as M
 from .. import parameters as P
 from .evaluations import (NOTE, SETTLED, SPREAD, Evaluations, cached, evaluation_cost_s, evaluations_batch,
                           metric_values, plan_evaluations, search_study)
-from .ledger import LEDGER_FILE, read_ledger, seed_journal, write_ledger
+from .ledger import LEDGER_FILE, identity_differences, read_ledger, seed_journal, write_ledger
 from .space import IdentifyError, Space, parse_space, probe_params
 from .targets import ANGLE_KINDS, Target, parse_targets, score
 
@@ -154,8 +154,8 @@ STOPPING = ("trials", "rescore_best", "resume_from")
 def _identity(study, plan: CalibrationPlan) -> dict:
     """What the folder's trials depend on: the calibration table, the probe evaluation's run ids
     (those carry the units' code, FMU hashes, defaults and the orchestrator; only the trials'
-    parameters differ between trials) and the scoring code's source (SCORING_MODULES). Not the number of trials nor of the trials re-scored: trial N is
-    the same whatever the total (each batch's sampler is seeded by its batch number), so a calibration
+    parameters differ between trials) and the scoring code's source (SCORING_MODULES). Not the number of trials nor of the trials
+    re-scored: trial N is the same whatever the total (each batch's sampler is seeded by its batch number), so a calibration
     can be continued to more trials, or closed early, on the same journal."""
     table = {k: v for k, v in study.data["calibrate"].items() if k not in STOPPING}
     return {"calibrate": table, "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
@@ -193,18 +193,7 @@ def _check_calibration_folder(out_dir: Path, study, plan: CalibrationPlan, force
         new = _identity(study, plan)
         if old.get("identity") == json.loads(json.dumps(new, default=str)):
             return
-        why = []
-        oi = old.get("identity", {})
-        if oi.get("study") != new["study"]:
-            why.append(f"study '{oi.get('study')}' is not '{new['study']}'")
-        if oi.get("calibrate") != json.loads(json.dumps(new["calibrate"])):
-            why.append("the [calibrate] table changed")
-        if oi.get("scoring") != new["scoring"]:
-            why.append("the scoring changed (the code that turns runs into metrics and scores: "
-                       + ", ".join(SCORING_MODULES) + ")")
-        if oi.get("probe_run_ids") != new["probe_run_ids"]:
-            why.append("the model changed (units' code, FMUs, defaults or the orchestrator: the probe "
-                       "evaluation's runs have other identities)")
+        why = identity_differences(old.get("identity", {}), new, SCORING_MODULES)
         if not force:
             raise ResultsError(f"{out_dir}: its trials were computed under another identity ({'; '.join(why)}); "
                                f"use another --out, or --force to set them aside and start over")
@@ -254,7 +243,8 @@ def run_calibration(study, out_dir: Path, stream=None, force: bool = False, **kw
         identity = _identity(study, plan)
         if plan.resume_from is not None:
             try:
-                added = seed_journal(ostudy, read_ledger(plan.resume_from, identity, "calibrate.resume_from"),
+                added = seed_journal(ostudy, read_ledger(plan.resume_from, identity, "calibrate.resume_from",
+                                                          SCORING_MODULES),
                                      plan.space, "calibrate.resume_from")
             except IdentifyError as e:
                 from ..study.errors import StudyError

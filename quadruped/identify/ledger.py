@@ -57,13 +57,32 @@ def write_ledger(ostudy, identity: dict, path: Path) -> Path:
     return path
 
 
-def read_ledger(path: Path, identity: dict, where: str) -> list[dict[str, Any]]:
+def identity_differences(old: dict, new: dict, scoring_modules: tuple[str, ...] = ()) -> list[str]:
+    """What differs between two calibration identities (as JSON), each as a reason a user can act on;
+    one wording for the calibration folder's check and the ledger's."""
+    new = json.loads(json.dumps(new, default=str))
+    why = []
+    if old.get("study") != new.get("study"):
+        why.append(f"study '{old.get('study')}' is not '{new.get('study')}'")
+    if old.get("calibrate") != new.get("calibrate"):
+        why.append("the [calibrate] table changed")
+    if old.get("scoring") != new.get("scoring"):
+        why.append("the scoring changed (the code that turns runs into metrics and scores"
+                   + (": " + ", ".join(scoring_modules) if scoring_modules else "") + ")")
+    if old.get("probe_run_ids") != new.get("probe_run_ids"):
+        why.append("the model changed (units' code, FMUs, defaults or the orchestrator: the probe "
+                   "evaluation's runs have other identities)")
+    return why
+
+
+def read_ledger(path: Path, identity: dict, where: str,
+                scoring_modules: tuple[str, ...] = ()) -> list[dict[str, Any]]:
     """The trials of the ledger at ``path``; an IdentifyError naming ``where`` if it is missing,
     unreadable, or from a calibration with another identity."""
-    if not path.is_file():
-        raise IdentifyError(where, f"{path}: no such file (a trials.json written by a calibration's cosim run)")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise IdentifyError(where, f"{path}: cannot be read ({e.strerror or e})") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise IdentifyError(where, f"{path}: not a trial ledger ({e})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or not isinstance(doc.get("trials"), list):
@@ -71,13 +90,8 @@ def read_ledger(path: Path, identity: dict, where: str) -> list[dict[str, Any]]:
     mine = json.loads(json.dumps(identity, default=str))
     old = doc.get("identity", {})
     if old != mine:
-        why = [what for key, what in (("study", "another study"), ("calibrate", "another [calibrate] table"),
-                                      ("probe_run_ids", "another model (units' code, FMUs, defaults or the "
-                                                        "orchestrator)"),
-                                      ("scoring", "other scoring code (metrics, analysis, targets)"))
-               if old.get(key) != mine.get(key)]
         raise IdentifyError(where, f"{path}: its trials were computed under another identity "
-                                   f"({'; '.join(why) or 'different'}); they would be stale")
+                                   f"({'; '.join(identity_differences(old, mine, scoring_modules)) or 'different'}); they would be stale")
     numbers = [r.get("number") for r in doc["trials"]]
     if numbers != list(range(len(numbers))):
         raise IdentifyError(where, f"{path}: its trials are not numbered 0..{len(numbers) - 1} in order")
