@@ -7,7 +7,10 @@ from what is in git, with no results folder:
   start, the best-so-far D after every 25 trials;
 * the best trial's targets: the measured value, settled or not, the note, the verdict;
 * the best |e| per target over all trials and how many trials are within tolerance;
-* the structural choices of the 10 best trials against all trials (does TPE leave the defaults?).
+* the structural choices of the 10 best trials against all trials (does TPE leave the defaults?);
+* each structural choice's effect on each target: over the trials with that choice, how many, the
+  best D and the best |e| per target (TPE samples the choices unevenly, so a choice tried a few times
+  shows what those few reached, not what the choice can reach).
 
 The D here is the search body's (the twin's); the Exudyn re-score of the best trials is in the
 folder's rescore-exudyn.parquet and the report, not in the ledger.
@@ -100,6 +103,26 @@ def structure_of_the_best(trials: list[dict], k: int = 10) -> str:
     return "\n".join(lines)
 
 
+def choice_effects(trials: list[dict], targets) -> str:
+    from quadruped.identify.targets import target_error
+    done = complete(trials)
+    options = sorted(n for n, v in done[0]["params"].items() if isinstance(v, str))
+    if not options:
+        return "(no categorical parameters)"
+    names = [t.spec.name for t in targets]
+    lines = ["| option = choice | trials | best D | " + " | ".join(names) + " |",
+             "|---|---|---|" + "---|" * len(names)]
+    for o in options:
+        for choice in sorted({t["params"][o] for t in done}):
+            rows = [t for t in done if t["params"][o] == choice]
+            best = [min(abs(target_error(t, float(r["user_attrs"].get(f"metric.{t.spec.name}", math.nan)),
+                                         bool(r["user_attrs"].get(f"settled.{t.spec.name}", False)))) for r in rows)
+                    for t in targets]
+            lines.append(f"| `{o}` = {choice} | {len(rows)} | {min(r['value'] for r in rows):.3f} | "
+                         + " | ".join(f"{e:.2f}" for e in best) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", type=Path, help="a calibration's trials.json")
@@ -111,6 +134,8 @@ def main(argv=None) -> int:
     print("### The best trial\n\n" + best_trial_table(trials, targets) + "\n")
     print("### The best per target\n\n" + best_per_target(trials, targets) + "\n")
     print("### The structure of the best trials\n\n" + structure_of_the_best(trials) + "\n")
+    print("### Each structural choice's effect on each target (best |e| over its trials)\n\n"
+          + choice_effects(trials, targets) + "\n")
     return 0
 
 
