@@ -154,9 +154,10 @@ STOPPING = ("trials", "rescore_best", "resume_from")
 def _identity(study, plan: CalibrationPlan) -> dict:
     """What the folder's trials depend on: the calibration table, the probe evaluation's run ids
     (those carry the units' code, FMU hashes, defaults and the orchestrator; only the trials'
-    parameters differ between trials) and the scoring code's source (SCORING_MODULES). Not the number of trials nor of the trials
-    re-scored: trial N is the same whatever the total (each batch's sampler is seeded by its batch number), so a calibration
-    can be continued to more trials, or closed early, on the same journal."""
+    parameters differ between trials) and the scoring code's source (SCORING_MODULES). Not the
+    number of trials nor of the trials re-scored: trial N is the same whatever the total (each
+    batch's sampler is seeded by its batch number), so a calibration can be continued to more
+    trials, or closed early, on the same journal."""
     table = {k: v for k, v in study.data["calibrate"].items() if k not in STOPPING}
     return {"calibrate": table, "probe_run_ids": [r.run_id for r in probe_evaluations(study).planned()],
             "scoring": scoring_source(), "study": study.name}
