@@ -90,8 +90,9 @@ def read_ledger(path: Path, identity: dict, where: str,
     mine = json.loads(json.dumps(identity, default=str))
     old = doc.get("identity", {})
     if old != mine:
-        raise IdentifyError(where, f"{path}: its trials were computed under another identity "
-                                   f"({'; '.join(identity_differences(old, mine, scoring_modules)) or 'different'}); they would be stale")
+        why = "; ".join(identity_differences(old, mine, scoring_modules)) or "different"
+        raise IdentifyError(where, f"{path}: its trials were computed under another identity ({why}); "
+                                   f"they would be stale")
     numbers = [r.get("number") for r in doc["trials"]]
     if numbers != list(range(len(numbers))):
         raise IdentifyError(where, f"{path}: its trials are not numbered 0..{len(numbers) - 1} in order")

@@ -40,6 +40,18 @@ def complete(trials: list[dict]) -> list[dict]:
     return [t for t in trials if t["state"] == "COMPLETE" and t["value"] is not None]
 
 
+def error_of(target, trial: dict) -> float:
+    """|e| of one trial on one target, from the metric and its settled flag the ledger recorded."""
+    from quadruped.identify.targets import target_error
+    a, n = trial["user_attrs"], target.spec.name
+    return abs(target_error(target, float(a.get(f"metric.{n}", math.nan)), bool(a.get(f"settled.{n}", False))))
+
+
+def options_of(done: list[dict]) -> list[str]:
+    """The categorical parameters (the structural options) of the calibration's space."""
+    return sorted(n for n, v in done[0]["params"].items() if isinstance(v, str))
+
+
 def progress(trials: list[dict], every: int = 25) -> str:
     done = complete(trials)
     lines = [f"{len(done)} trials complete. The given starts: " +
@@ -58,7 +70,6 @@ def progress(trials: list[dict], every: int = 25) -> str:
 
 
 def best_trial_table(trials: list[dict], targets) -> str:
-    from quadruped.identify.targets import target_error
     best = min(complete(trials), key=lambda t: (t["value"], t["number"]))
     a = best["user_attrs"]
     lines = [f"Trial {best['number']} (D = {best['value']:.3f} on the search body):", "",
@@ -66,21 +77,19 @@ def best_trial_table(trials: list[dict], targets) -> str:
     for t in targets:
         n = t.spec.name
         m, s = float(a.get(f"metric.{n}", math.nan)), bool(a.get(f"settled.{n}", False))
-        e = abs(target_error(t, m, s))
+        e = error_of(t, best)
         lines.append(f"| {n} | {t.value:g} ± {t.tol:g} | {'—' if not math.isfinite(m) else f'{m:.3f}'} | "
                      f"{'yes' if s else 'no'} | {e:.2f} | {a.get(f'note.{n}', '')} |")
     return "\n".join(lines)
 
 
 def best_per_target(trials: list[dict], targets) -> str:
-    from quadruped.identify.targets import target_error
     done = complete(trials)
     lines = ["| target | paper | best \\|e\\| | its value | settled | trial | trials within tolerance |",
              "|---|---|---|---|---|---|---|"]
     for t in targets:
         n = t.spec.name
-        errs = [(abs(target_error(t, float(r["user_attrs"].get(f"metric.{n}", math.nan)),
-                                  bool(r["user_attrs"].get(f"settled.{n}", False)))), r["number"], r) for r in done]
+        errs = [(error_of(t, r), r["number"], r) for r in done]
         e, num, r = min(errs, key=lambda x: (x[0], x[1]))
         m = float(r["user_attrs"].get(f"metric.{n}", math.nan))
         lines.append(f"| {n} | {t.value:g} ± {t.tol:g} | {e:.2f} | {'—' if not math.isfinite(m) else f'{m:.3f}'} | "
@@ -91,7 +100,7 @@ def best_per_target(trials: list[dict], targets) -> str:
 
 def structure_of_the_best(trials: list[dict], k: int = 10) -> str:
     done = complete(trials)
-    options = sorted(n for n, v in done[0]["params"].items() if isinstance(v, str))
+    options = options_of(done)
     if not options:
         return f"(no categorical parameters among {', '.join(sorted(done[0]['params']))})"
     top = sorted(done, key=lambda t: (t["value"], t["number"]))[:k]
@@ -104,9 +113,8 @@ def structure_of_the_best(trials: list[dict], k: int = 10) -> str:
 
 
 def choice_effects(trials: list[dict], targets) -> str:
-    from quadruped.identify.targets import target_error
     done = complete(trials)
-    options = sorted(n for n, v in done[0]["params"].items() if isinstance(v, str))
+    options = options_of(done)
     if not options:
         return "(no categorical parameters)"
     names = [t.spec.name for t in targets]
@@ -115,9 +123,7 @@ def choice_effects(trials: list[dict], targets) -> str:
     for o in options:
         for choice in sorted({t["params"][o] for t in done}):
             rows = [t for t in done if t["params"][o] == choice]
-            best = [min(abs(target_error(t, float(r["user_attrs"].get(f"metric.{t.spec.name}", math.nan)),
-                                         bool(r["user_attrs"].get(f"settled.{t.spec.name}", False)))) for r in rows)
-                    for t in targets]
+            best = [min(error_of(t, r) for r in rows) for t in targets]
             lines.append(f"| `{o}` = {choice} | {len(rows)} | {min(r['value'] for r in rows):.3f} | "
                          + " | ".join(f"{e:.2f}" for e in best) + " |")
     return "\n".join(lines)
