@@ -16,9 +16,13 @@ Cases (all in one invocation, so that only ratios are compared):
   ratio real run / bare tree.
 * **body alone**: the body stepping the recorded targets of a co-simulation, in the same child
   process, against the co-simulation of the same run (co-simulation / body alone).
-* **workers**: the quick Fig. 5 study on the embedded Dask cluster with 1 and with 2 workers
-  (wall, start-up included): the speed-up.
+* **workers**: the quick Fig. 5 study on the local pool of warm child processes with 1 and with 2
+  workers (wall, start-up included): the speed-up, once with the second worker started within the
+  clock (a first `cosim run --workers 2`) and once with both started and warmed before it (a
+  session's later studies: the pool is kept across the studies of one process).
 * **many short runs**: 100 runs of 0.05 s, serial against 2 workers (wall).
+* **the master's two loops**: the twin's quick trot through the master's Python loop and through its
+  compiled loop (cosim.native), in the same child process.
 * **motion recording**: the quick trot (Exudyn default body) with `[record] motion` on, the default
   for runs up to 150 s that the report's animation needs, against off (CPU per step, best of 2 each).
 
@@ -109,6 +113,28 @@ def body_alone_vs_cosim_us(seconds: float = 3.0, emit=None) -> tuple[float, floa
         best_body = min(best_body, (time.process_time() - t) / n * 1e6)
         best_cosim = min(best_cosim, cosim(False)[0])
     return best_body, best_cosim
+
+
+def loops_us(seconds: float = 3.0, emit=None) -> tuple[float, float]:
+    """(Python loop, compiled loop) CPU µs per step of the quick trot with the twin, the master's
+    two loops (cosim.native) on the same run, best of 2 each."""
+    from cosim.master import Master
+    from cosim.run import build_system
+    from quadruped.recorders import LandingRecorder
+    from quadruped.study import load_study
+    path = ROOT / "studies" / "trot.toml"
+    cfg = load_study(path, quick=True, text=study_text(path, "body_numba:BodyUnit")).runs()[0]
+    n = int(round(seconds / H))
+    best = {False: float("inf"), True: float("inf")}
+    for compiled in (False, True) * 2:
+        m = Master(build_system(cfg), H, cfg.scheme, [LandingRecorder()], compiled=compiled)
+        m.initialize()
+        t = time.process_time()
+        m.run(n)
+        best[compiled] = min(best[compiled], (time.process_time() - t) / n * 1e6)
+        assert m.ran_compiled == compiled
+        m.terminate()
+    return best[False], best[True]
 
 
 # ---------------------------------------------------------------- the cases
@@ -206,15 +232,23 @@ def main(argv=None) -> int:
     body, cosim = shared_child().call("bench_run:body_alone_vs_cosim_us")
     print(f"  co-simulation (with landing recorder) / body alone on the same trot: {cosim:.1f} / {body:.1f} us/step "
           f"= {cosim / body:.3f}")
+    py_loop, c_loop = shared_child().call("bench_run:loops_us")
+    print(f"  twin quick trot, the master's Python loop / its compiled loop: {py_loop:.1f} / {c_loop:.1f} us/step "
+          f"= {py_loop / c_loop:.2f}")
     if not a.skip_workers:
         for label, quick in (("quick Fig. 5", True),) + ((("full Fig. 5", False),) if a.full else ()):
-            walls = {}
-            for w in (1, 2):
-                with tempfile.TemporaryDirectory() as d:
-                    walls[w], _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
-                                              serial=False, workers=w)
-            print(f"  {label} on the embedded cluster: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s "
-                  f"-> speed-up {walls[1] / walls[2]:.2f}x")
+            for warm in (False, True):
+                if warm:  # both workers of the pool started and warmed before the clock
+                    with tempfile.TemporaryDirectory() as d:
+                        _study_runs(short_runs_study(Path(d), n=2), False, Path(d) / "w", serial=False, workers=2)
+                walls = {}
+                for w in (1, 2):
+                    with tempfile.TemporaryDirectory() as d:
+                        walls[w], _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
+                                                  serial=False, workers=w)
+                state = "both workers warm" if warm else "the second worker started within the clock"
+                print(f"  {label} on the local pool ({state}): 1 worker {walls[1]:.1f} s, 2 workers "
+                      f"{walls[2]:.1f} s -> speed-up {walls[1] / walls[2]:.2f}x")
     if not a.skip_short:
         with tempfile.TemporaryDirectory() as d:
             p = short_runs_study(Path(d))

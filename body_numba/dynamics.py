@@ -353,6 +353,15 @@ def step_packed(aT, aB, aI, aY, aC, n_next, h, hold):
     return K.end_of_step_v(X[:NQ], X[NQ:], I, G, S, Rs, os_, axes, pos, vel, lam, J, Y, C)
 
 
+def step_op(ctx, n):
+    """The step n -> n + 1 as a cosim.native op: ctx = [aT, aB, aI, aY, aC, h (bits)]; the contact
+    mode is read from S at every step, as :meth:`body_numba.BodyUnit._step_impl` reads it."""
+    c = numba.carray(as_voidptr(ctx), (5,), np.int64)
+    h = numba.carray(as_voidptr(ctx + 40), (1,), np.float64)[0]
+    mode = numba.carray(as_voidptr(c[1] + 8 * (B_S + K.S_MODE)), (1,), np.float64)[0]
+    return step_packed(c[0], c[1], c[2], c[3], c[4], n + 1, h, 1 if mode == 1.0 else 0)
+
+
 @numba.njit(cache=True)
 def run_packed(aT, aB, aI, aY, aC, n0, h, hold, targets, limb_k):
     """Many steps in one call (open-loop replay, no Python per step): targets[m, :] (at the joints

@@ -9,6 +9,7 @@ from body_exudyn import boundary
 from body_exudyn import kernels as K
 from body_exudyn.base import BodyUnitBase
 from body_exudyn.tree import LIMB_JOINT, NQ
+from cosim import native
 from cosim.ccall import entry_point
 from cosim.unit import UnitError
 
@@ -65,6 +66,12 @@ class BodyUnit(BodyUnitBase):
         if st != 0:
             self._status(st)
 
+    def _native_step_impl(self) -> native.NativeOp:
+        # the same compiled call as _step_impl, for the master's compiled loop (cosim.native)
+        aT, aB, aI, aY, aC = self._args
+        return native.NativeOp(native.cfunc_address(D.step_op), native.context(aT, aB, aI, aY, aC, self._h),
+                               self._status, self._keep)
+
     def run_targets(self, targets: np.ndarray) -> tuple[int, int]:
         """Steps with targets[m] (the 8 limb targets, order theta_ref_1_1 .. theta_ref_4_2) before
         step m, all in one compiled call (open-loop replay). Returns (steps done, status)."""
@@ -77,6 +84,3 @@ class BodyUnit(BodyUnitBase):
             self._status(st)
         return int(done), int(st)
 
-    def state(self) -> np.ndarray:
-        """[q, q̇] of the twin (a copy)."""
-        return self.X.copy()

@@ -19,7 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
-from . import ccall
+from . import ccall, native
 from .errors import FmuLoadError, FmuProcessConflict  # noqa: F401  (raised here, re-exported)
 from .fmu_cache import extract_once, sha256_file
 from .unit import (Causality, Getter, Setter, StepFailed, Unit, UnitError, UnitState, Variability,
@@ -269,10 +269,16 @@ class FmuUnit(Unit):
     def _step_impl(self) -> None:
         st = self._do_step_call(self._do_step_fn, self._comp, self.n, self._h)  # t = n h
         if st > _WARNING:
-            self._note_status(st)
-            raise StepFailed(self.name, "fmu-error",
-                             f"fmi2DoStep at t={self.n * self._h:.4f} s returned {_STATUS[st] if st < 6 else st}"
-                             + ("; " + "; ".join(self.log[-3:]) if self.log else ""))
+            self._step_failed(st)
+
+    def _step_failed(self, st: int) -> None:
+        self._note_status(st)
+        raise StepFailed(self.name, "fmu-error",
+                         f"fmi2DoStep at t={self.n * self._h:.4f} s returned {_STATUS[st] if st < 6 else st}"
+                         + ("; " + "; ".join(self.log[-3:]) if self.log else ""))
+
+    def _native_step_impl(self) -> native.NativeOp:
+        return native.fmi_do_step(self._do_step_fn, self._comp, self._h, self._step_failed)
 
     def _terminate_impl(self) -> None:
         if getattr(self, "_instantiated", False):
@@ -306,12 +312,16 @@ class FmuUnit(Unit):
         call, c, avr, abuf = self._getset_call, self._comp, vr.ctypes.data, out.ctypes.data
         name, unit, note = vs[0].name if vs else "", self.name, self._note_status
 
+        def failed(st: int) -> None:
+            note(st)
+            raise UnitError(unit, "fmi2Get", f"failed reading {n} variables starting at '{name}'")
+
         def getter() -> None:
             st = call(get, c, avr, n, abuf)
             if st > _WARNING:
-                note(st)
-                raise UnitError(unit, "fmi2Get", f"failed reading {n} variables starting at '{name}'")
+                failed(st)
         getter._keep = (vr, out)  # the addresses stay valid with the closure
+        getter.native = (native.fmi_get_set(get, c, vr, out, failed),)
         return getter
 
     def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray) -> Setter:
@@ -319,10 +329,14 @@ class FmuUnit(Unit):
         call, c, avr, abuf = self._getset_call, self._comp, vr.ctypes.data, buf.ctypes.data
         name, unit, note = vs[0].name if vs else "", self.name, self._note_status
 
+        def failed(st: int) -> None:
+            note(st)
+            raise UnitError(unit, "fmi2Set", f"failed setting {n} variables starting at '{name}'")
+
         def setter() -> None:
             st = call(set_, c, avr, n, abuf)
             if st > _WARNING:
-                note(st)
-                raise UnitError(unit, "fmi2Set", f"failed setting {n} variables starting at '{name}'")
+                failed(st)
         setter._keep = (vr, buf)
+        setter.native = (native.fmi_get_set(set_, c, vr, buf, failed),)
         return setter

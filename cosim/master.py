@@ -40,6 +40,7 @@ from typing import Callable, Mapping, Sequence
 import numba
 import numpy as np
 
+from . import native
 from .errors import CosimError
 from .system import System
 from .unit import StepFailed, Unit, UnitError, Variable, VarType
@@ -198,6 +199,7 @@ def _finite_check(unit: str, names: Sequence[str], buf: np.ndarray, master: "Mas
             t = (master.n + 1) * master.h if master._ready else master.n * master.h
             raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {t:.4f} s "
                                           f"(a non-finite value delivered to another unit)")
+    check.native = (native.finite_check(buf, lambda _k: check()),)
     return check
 
 
@@ -212,8 +214,13 @@ class Master:
     """Steps a validated :class:`System` with a fixed macro step ``step_size`` (s)."""
 
     def __init__(self, system: System, step_size: float = 1e-4, scheme: Scheme | str = Scheme.GAUSS_SEIDEL,
-                 observers: Sequence[Observer] = ()):
+                 observers: Sequence[Observer] = (), compiled: bool = True):
         self.system = system
+        #: run the steps in cosim.native's compiled loop when every op offers a compiled form (the same
+        #: ops on the same buffers: the same bits); False keeps the Python loop (tests compare the two)
+        self.compiled = bool(compiled)
+        #: whether the last run() stepped in the compiled loop
+        self.ran_compiled = False
         self.h = float(step_size)
         self.scheme = Scheme(scheme)
         self.observers = list(observers)
@@ -308,6 +315,8 @@ class Master:
             else:
                 fn(tmp_src, tmp_dst)
                 dst[didx] = tmp_dst
+        if fn is None and src.dtype == dst.dtype and src.dtype in (np.float64, np.int32):
+            op.native = (native.copy(src, sidx, dst, didx),)
         return op
 
     def _ops(self) -> list[Callable[[], None]]:
@@ -320,6 +329,58 @@ class Master:
             ops = [op for u in order for op in self._setters[u] + [self.units[u].step]]
             ops += [op for u in order for op in self._getters[u] + self._copies[u]]
         return ops
+
+    def _program(self, ops: list[Callable[[], None]], hooks: list[Callable[[], None]]) -> native.Program | None:
+        """The same step as compiled ops (cosim.native), or None when one op has no compiled form."""
+        steps = {self.units[u].step: u for u in self.system.order}
+        unit_ops, hook_ops, step_index = [], [], {}
+        for op in ops:
+            if op in steps:
+                nat = self.units[steps[op]].native_step()
+                if nat is None:
+                    return None
+                step_index[steps[op]] = len(unit_ops)
+                unit_ops.append(nat)
+                continue
+            nat = native.native_of(op)
+            if nat is None:
+                return None
+            unit_ops += nat
+        for hook in hooks:
+            nat = native.native_of(hook)
+            if nat is None:
+                return None
+            hook_ops += nat
+        return native.Program(unit_ops, hook_ops, step_index)
+
+    #: most steps per compiled call (about a second of wall time for a fast body: Ctrl-C is seen)
+    _NATIVE_CHUNK = 20000
+
+    def _run_compiled(self, program: native.Program, stop: int) -> None:
+        """Steps self.n -> stop in the compiled loop; an op that stops it has its handler called at
+        the op's moment (n of the master and of every unit as the Python loop would have them)."""
+        j0 = 0
+        while self.n < stop:
+            hit = program.run(self.n, min(stop, self.n + self._NATIVE_CHUNK), j0)
+            if hit is None:
+                self.n = min(stop, self.n + self._NATIVE_CHUNK)
+                j0 = 0
+                for u in self.units.values():
+                    u.advance_to(self.n)
+                continue
+            n, j, value = hit
+            after = j >= program.n_unit_ops  # a step hook's op: the step count has moved
+            self.n = n + 1 if after else n
+            for name, u in self.units.items():
+                u.advance_to(n + 1 if program.step_index[name] < j else n)
+            program.ops[j].on_nonzero(value)  # raises, or returns: go on with the next op
+            j0 = j + 1
+            if after:
+                self.n = n
+            if j0 == len(program.ops):
+                self.n, j0 = n + 1, 0
+                for u in self.units.values():
+                    u.advance_to(self.n)
 
     # ---- running ---------------------------------------------------------
     def _views(self) -> tuple[RunView, ManipulatorView]:
@@ -344,8 +405,12 @@ class Master:
             timed = sorted(((ob, v) for ob, v in zip(self.observers, views)),
                            key=lambda p: next((k for c, k in order.items() if isinstance(p[0], c)), 1))
             nxt = [_after(ob.next_step(self.n), self.n) for ob, _ in timed]
+            program = self._program(ops, hooks) if self.compiled else None
+            self.ran_compiled = program is not None
             while self.n < end:
                 stop = min([end] + [k for k in nxt if k is not None])
+                if program is not None:
+                    self._run_compiled(program, stop)
                 while self.n < stop:
                     for op in ops:
                         op()

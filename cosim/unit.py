@@ -19,6 +19,10 @@ buffer it reads from or writes into, so a macro step allocates nothing.
 Buffers are float64 for Real variables and int32 for Boolean and Integer
 variables (the width of fmi2Boolean and fmi2Integer).
 
+A unit may offer compiled forms of its step (:meth:`Unit.native_step`) and of its
+getters and setters (their ``native`` attribute): the master then runs whole steps in
+one compiled call (cosim.native) on the same buffers, with the same results.
+
 Time is the integer step count ``n`` times the step size; it is never
 accumulated.
 """
@@ -27,11 +31,14 @@ from __future__ import annotations
 import enum
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .errors import StepFailed, UnitError, UnitStateError  # noqa: F401  (the contract's errors)
+
+if TYPE_CHECKING:
+    from .native import NativeOp
 
 
 class VarType(str, enum.Enum):
@@ -153,6 +160,30 @@ class Unit(ABC):
             raise
         self.n += 1
 
+    def native_step(self) -> "NativeOp | None":
+        """The step as a compiled op (cosim.native), or None (the master then calls :meth:`step`).
+
+        The master runs it instead of :meth:`step` and moves ``n`` with :meth:`advance_to`; its
+        handler leaves the unit FAILED and raises the StepFailed :meth:`step` would raise."""
+        if self.state is not UnitState.INITIALIZED:
+            return None
+        op = self._native_step_impl()
+        if op is None:
+            return None
+        from .native import NativeOp
+
+        def on_nonzero(value: int) -> None:
+            self.state = UnitState.FAILED
+            op.on_nonzero(value)
+            raise StepFailed(self.name, "error", f"the compiled step returned {value} at step {self.n + 1}")
+        return NativeOp(op.fn, op.ctx, on_nonzero, op.keep)
+
+    def advance_to(self, n: int) -> None:
+        """The master ran this unit's :meth:`native_step` up to step count ``n``."""
+        if self.state is not UnitState.INITIALIZED and n != self.n:
+            raise UnitStateError(self.name, "advance_to", f"not allowed in state {self.state.value}")
+        self.n = int(n)
+
     def terminate(self) -> None:
         if self.state is UnitState.TERMINATED:
             return
@@ -226,3 +257,8 @@ class Unit(ABC):
 
     def _terminate_impl(self) -> None:
         pass
+
+    def _native_step_impl(self) -> "NativeOp | None":
+        """The step n -> n + 1 as a compiled op: ``fn(ctx, n)`` returns 0, or a status for which
+        ``on_nonzero`` raises StepFailed (unit.n is n then). None: no compiled step."""
+        return None

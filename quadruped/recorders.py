@@ -11,6 +11,7 @@ from typing import Mapping, Sequence
 import numba
 import numpy as np
 
+from cosim import native
 from cosim.ccall import as_voidptr, entry_point
 from cosim.master import Observer, RunResult, RunStatus, RunView, Stopper, StopRun, first_nonfinite
 from cosim.unit import StepFailed
@@ -85,6 +86,19 @@ def _scan_at(ac, aprev, aoff, afall, arise, acount, apcount, n, min_off_steps):
                           numba.carray(as_voidptr(apcount), four, np.int64))
 
 
+def _scan_op(ctx, n):
+    """:func:`_scan_at` as a cosim.native op: ctx = its seven addresses and min_off_steps."""
+    c = numba.carray(as_voidptr(ctx), (8,), np.int64)
+    return _scan_at(c[0], c[1], c[2], c[3], c[4], c[5], c[6], n, c[7])
+
+
+def _nothing() -> None:
+    """The contacts' getter when the master publishes them already."""
+
+
+_nothing.native = ()
+
+
 def wrap_2pi(x):
     """Wrap to [0, 2π) (Eq. 5's convention for phase differences)."""
     return np.mod(x, TWO_PI)
@@ -145,7 +159,7 @@ class LandingRecorder(Stopper):
         bvars, cvars = view.variables(self.body), view.variables(self.controller)
         pub = view.published(self._contact_unit, self._contact_names)
         if pub is not None:  # the master refreshes it every step already
-            self._contact_get, self._contact = (lambda: None), pub
+            self._contact_get, self._contact = _nothing, pub
         else:
             self._contact_get, self._contact = view.getter(self._contact_unit, self._contact_names)
         self._counted = all(c in cvars for c in COUNTERS)
@@ -192,7 +206,7 @@ class LandingRecorder(Stopper):
                 mask = scan(*args, view.n, 0)
                 if mask:
                     record(view, mask)
-            return hook
+            return self._with_native(hook, view, (get, cget), args + (0,), bufs + (counts, self._prev_count))
         args = tuple(b.ctypes.data for b in bufs) + (0, 0)
         min_off = self._min_off
 
@@ -201,6 +215,16 @@ class LandingRecorder(Stopper):
             mask = scan(*args, view.n, min_off)
             if mask:
                 record(view, mask)
+        return self._with_native(hook, view, (get,), args + (min_off,), bufs)
+
+    def _with_native(self, hook, view: RunView, getters, scan_args, keep):
+        """The hook with its compiled form (cosim.native): its getters, then the scan, whose landing
+        mask (when not 0) the master hands to ``_record`` at the step the Python hook would."""
+        nats = [native.native_of(g) for g in getters]
+        if all(n is not None for n in nats):
+            scan = native.NativeOp(native.cfunc_address(_scan_op), native.context(*scan_args),
+                                   lambda mask: self._record(view, mask), keep)
+            hook.native = tuple(op for n in nats for op in n) + (scan,)
         return hook
 
     def _aep(self) -> float:

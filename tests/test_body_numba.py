@@ -196,3 +196,38 @@ def test_twin_refuses_a_changed_tree_and_runs_many_steps_in_one_call(monkeypatch
     assert abs(fz / (tw.td.total_mass * 9.81) - 1) < 0.01
     M = D.mass_matrix(tw.td, tw.coordinates()[0])
     np.testing.assert_allclose(M, tw.td.mass_matrix(tw.coordinates()[0]), rtol=0, atol=1e-14)
+
+
+def _closed_loop(compiled: bool, scheme: str = "gauss-seidel", steps: int = 15000, extra: str = ""):
+    """The quick trot with the twin through the master, in its compiled loop or its Python loop."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from bench_run import study_text
+    from cosim.master import Master
+    from cosim.run import build_system
+    from quadruped.recorders import LandingRecorder
+    from quadruped.study import load_study
+    path = ROOT / "studies" / "trot.toml"
+    cfg = load_study(path, quick=True, text=study_text(path, "body_numba:BodyUnit", extra)).runs()[0]
+    rec = LandingRecorder()
+    m = Master(build_system(cfg), H, scheme, [rec], compiled=compiled)
+    res = m.run(steps)
+    return m, res, rec.tables()["events"]
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_the_masters_compiled_loop_gives_the_twin_the_python_loops_bits(scheme):
+    """cosim.native runs the same ops on the same buffers: the state, the landing rows (recorded in
+    Python at the steps the compiled loop hands back) and the step counts are identical."""
+    (mp, rp, ep), (mc, rc, ec) = _closed_loop(False, scheme), _closed_loop(True, scheme)
+    assert not mp.ran_compiled and mc.ran_compiled
+    assert rp.status == rc.status and rp.steps == rc.steps == 15000
+    assert np.array_equal(mp.units["body"].X, mc.units["body"].X)
+    assert len(ec) >= 8 and ep.equals(ec)
+    assert mc.units["controller"].n == mc.units["body"].n == 15000
+
+
+def test_a_fall_in_the_compiled_loop_is_the_python_loops_fall():
+    (_, rp, ep), (mc, rc, ec) = (_closed_loop(c, extra="fall_height = 0.135") for c in (False, True))
+    assert rc.status.value == "failed" and rc.reason == rp.reason and rc.reason.startswith("fall:")
+    assert rc.steps == rp.steps < 15000 and ep.equals(ec)
+    assert mc.units["body"].state.value == "failed"
