@@ -241,12 +241,13 @@ def main(argv=None) -> int:
                 if warm:  # both workers of the pool started and warmed before the clock
                     with tempfile.TemporaryDirectory() as d:
                         _study_runs(short_runs_study(Path(d), n=2), False, Path(d) / "w", serial=False, workers=2)
-                walls = {}
-                for w in (1, 2):
+                walls = {1: float("inf"), 2: float("inf")}
+                for w in (1, 2, 2, 1) if warm else (1, 2):  # warm: best of 2 each, interleaved
                     with tempfile.TemporaryDirectory() as d:
-                        walls[w], _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
-                                                  serial=False, workers=w)
-                state = "both workers warm" if warm else "the second worker started within the clock"
+                        wall, _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
+                                              serial=False, workers=w)
+                    walls[w] = min(walls[w], wall)
+                state = "both workers warm, best of 2" if warm else "the second worker started within the clock"
                 print(f"  {label} on the local pool ({state}): 1 worker {walls[1]:.1f} s, 2 workers "
                       f"{walls[2]:.1f} s -> speed-up {walls[1] / walls[2]:.2f}x")
     if not a.skip_short:

@@ -435,14 +435,14 @@ class BodyUnitBase(Unit):
             if names == [f"contact_{i}" for i in LIMBS]:
                 def get_contacts():
                     out[:] = C  # the four flags in order: a slice copy
-                get_contacts.native = (native.copy(C, np.arange(len(C)), out, np.arange(len(out))),)
+                get_contacts.native = lambda: (native.copy(C, np.arange(4), out, np.arange(4)),)
                 return get_contacts
             idx = np.array([self._cindex[n] for n in names], dtype=np.intp)
             take = np.take
 
             def get_bool():
                 take(C, idx, out=out, mode="clip")  # mode clip: no temporary buffer
-            get_bool.native = (native.copy(C, idx, out, np.arange(len(out))),)
+            get_bool.native = lambda: (native.copy(C, idx, out, np.arange(len(out))),)
             return get_bool
         if any(n in self._sindex for n in names):  # inputs (targets) read back from S: a slow path
             src = [(self.S, self._sindex[n]) if n in self._sindex else (self.V, self._vindex[n]) for n in names]
@@ -457,7 +457,7 @@ class BodyUnitBase(Unit):
 
         def get_real():
             take(V, idx, out=out, mode="clip")  # mode clip: no temporary buffer
-        get_real.native = (native.copy(V, idx, out, np.arange(len(out))),)
+        get_real.native = lambda: (native.copy(V, idx, out, np.arange(len(out))),)
         return get_real
 
     def _input_buffer(self, vs: list[Variable]) -> np.ndarray | None:
@@ -474,14 +474,14 @@ class BodyUnitBase(Unit):
         if np.shares_memory(buf, S):
             def set_in_place():  # the buffer is part of S (_input_buffer): nothing to send
                 pass
-            set_in_place.native = ()
+            set_in_place.native = lambda: ()
             return set_in_place
         put = np.put
 
         def set_inputs():
             # targets go straight into S, which the step sends to the integrator (Eq. 4)
             put(S, sidx, buf)
-        set_inputs.native = (native.copy(buf, np.arange(len(buf)), S, sidx),)
+        set_inputs.native = lambda: (native.copy(buf, np.arange(len(buf)), S, sidx),)
         return set_inputs
 
     # ---- extras for tests and diagnostics -------------------------------

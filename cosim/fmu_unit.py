@@ -321,7 +321,7 @@ class FmuUnit(Unit):
             if st > _WARNING:
                 failed(st)
         getter._keep = (vr, out)  # the addresses stay valid with the closure
-        getter.native = (native.fmi_get_set(get, c, vr, out, failed),)
+        getter.native = lambda: (native.fmi_get_set(get, c, vr, out, failed),)
         return getter
 
     def _make_setter_impl(self, vs: list[Variable], buf: np.ndarray) -> Setter:
@@ -338,5 +338,5 @@ class FmuUnit(Unit):
             if st > _WARNING:
                 failed(st)
         setter._keep = (vr, buf)
-        setter.native = (native.fmi_get_set(set_, c, vr, buf, failed),)
+        setter.native = lambda: (native.fmi_get_set(set_, c, vr, buf, failed),)
         return setter

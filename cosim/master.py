@@ -199,7 +199,7 @@ def _finite_check(unit: str, names: Sequence[str], buf: np.ndarray, master: "Mas
             t = (master.n + 1) * master.h if master._ready else master.n * master.h
             raise StepFailed(unit, "nan", f"output '{names[k]}' = {buf[k]!r} at t = {t:.4f} s "
                                           f"(a non-finite value delivered to another unit)")
-    check.native = (native.finite_check(buf, lambda _k: check()),)
+    check.native = lambda: (native.finite_check(buf, lambda _k: check()),)
     return check
 
 
@@ -316,7 +316,7 @@ class Master:
                 fn(tmp_src, tmp_dst)
                 dst[didx] = tmp_dst
         if fn is None and src.dtype == dst.dtype and src.dtype in (np.float64, np.int32):
-            op.native = (native.copy(src, sidx, dst, didx),)
+            op.native = lambda: (native.copy(src, sidx, dst, didx),)
         return op
 
     def _ops(self) -> list[Callable[[], None]]:
@@ -330,57 +330,68 @@ class Master:
             ops += [op for u in order for op in self._getters[u] + self._copies[u]]
         return ops
 
+    #: most ops per step without a compiled form for which the compiled loop still pays: each one is
+    #: a return to Python (about a microsecond), the Python loop one call per op
+    MAX_PYTHON_OPS = 1
+
     def _program(self, ops: list[Callable[[], None]], hooks: list[Callable[[], None]]) -> native.Program | None:
-        """The same step as compiled ops (cosim.native), or None when one op has no compiled form."""
+        """The same step as compiled ops (cosim.native), an op without a compiled form run from it in
+        Python; None when more than MAX_PYTHON_OPS ops have none."""
         steps = {self.units[u].step: u for u in self.system.order}
         unit_ops, hook_ops, step_index = [], [], {}
-        for op in ops:
+        in_python = 0
+
+        def compiled(op) -> tuple[native.NativeOp, ...]:
+            nonlocal in_python
             if op in steps:
                 nat = self.units[steps[op]].native_step()
-                if nat is None:
-                    return None
                 step_index[steps[op]] = len(unit_ops)
-                unit_ops.append(nat)
-                continue
-            nat = native.native_of(op)
+                nat = None if nat is None else (nat,)
+            else:
+                nat = native.native_of(op)
             if nat is None:
-                return None
-            unit_ops += nat
+                in_python += 1
+                nat = (native.in_python(op),)
+            return nat
+        for op in ops:
+            unit_ops += compiled(op)
         for hook in hooks:
-            nat = native.native_of(hook)
-            if nat is None:
-                return None
-            hook_ops += nat
+            hook_ops += compiled(hook)
+        if in_python > self.MAX_PYTHON_OPS:
+            return None
         return native.Program(unit_ops, hook_ops, step_index)
 
     #: most steps per compiled call (about a second of wall time for a fast body: Ctrl-C is seen)
     _NATIVE_CHUNK = 20000
 
     def _run_compiled(self, program: native.Program, stop: int) -> None:
-        """Steps self.n -> stop in the compiled loop; an op that stops it has its handler called at
-        the op's moment (n of the master and of every unit as the Python loop would have them)."""
-        j0 = 0
-        while self.n < stop:
-            hit = program.run(self.n, min(stop, self.n + self._NATIVE_CHUNK), j0)
-            if hit is None:
-                self.n = min(stop, self.n + self._NATIVE_CHUNK)
-                j0 = 0
-                for u in self.units.values():
-                    u.advance_to(self.n)
-                continue
-            n, j, value = hit
-            after = j >= program.n_unit_ops  # a step hook's op: the step count has moved
-            self.n = n + 1 if after else n
-            for name, u in self.units.items():
-                u.advance_to(n + 1 if program.step_index[name] < j else n)
-            program.ops[j].on_nonzero(value)  # raises, or returns: go on with the next op
-            j0 = j + 1
-            if after:
-                self.n = n
-            if j0 == len(program.ops):
-                self.n, j0 = n + 1, 0
-                for u in self.units.values():
-                    u.advance_to(self.n)
+        """Steps self.n -> stop in the compiled loop. An op that stops it has its handler called at
+        the op's moment: the master's step count as the Python loop would have it, and the op's own
+        unit's when it is a unit's step; every unit's when the handler raises and at the end."""
+        run, ops, n_unit_ops, last = program.run, program.ops, program.n_unit_ops, len(program.ops)
+        units = [(u, program.step_index[name]) for name, u in self.units.items()]
+        stepping = {k: u for u, k in units}  # op index -> the unit whose step it is
+        n, j, j0 = self.n, -1, 0
+        try:
+            while self.n < stop:
+                end = min(stop, self.n + self._NATIVE_CHUNK)
+                hit = run(self.n, end, j0)
+                if hit is None:
+                    self.n, j0 = end, 0
+                    continue
+                n, j, value = hit
+                self.n = n + 1 if j >= n_unit_ops else n  # a step hook's op: the step count has moved
+                u = stepping.get(j)
+                if u is not None:
+                    u.advance_to(n)
+                ops[j].on_nonzero(value)  # raises, or returns: go on with the next op
+                self.n, j0 = (n, j + 1) if j + 1 < last else (n + 1, 0)
+        except BaseException:
+            for u, k in units:  # the units stepped before op j
+                u.advance_to(n + 1 if k < j else n)
+            raise
+        for u, _ in units:
+            u.advance_to(self.n)
 
     # ---- running ---------------------------------------------------------
     def _views(self) -> tuple[RunView, ManipulatorView]:

@@ -15,9 +15,13 @@ or returns, and the loop resumes with the next op (a landing hook records its ro
 
 A :class:`NativeOp` carries the function's address, its context block (kept alive with the
 buffers it points into) and that handler. A callable the master runs per step (a getter, a
-setter, a hook) declares its compiled form as ``callable.native``, a tuple of NativeOps (empty:
-nothing to do); a unit declares its step's with :meth:`cosim.unit.Unit.native_step`. One op
-without a compiled form and the master keeps its Python loop (docs/architecture.md, The master).
+setter, a hook) declares its compiled form as ``callable.native``, a function that makes its
+NativeOps (a tuple; empty: nothing to do; None: none after all), called only when the master
+builds its loop, so that a getter made for one read costs nothing more. A unit declares its
+step's with :meth:`cosim.unit.Unit.native_step`. An op without a compiled form runs in Python from
+the loop (:func:`in_python`): worth it while there is at most one per step (the Exudyn body's step,
+with the exchange around it compiled); with more the master keeps its Python loop
+(docs/architecture.md, The master).
 
 The generic ops are here: FMI 2.0 get/set and doStep through their function pointers, a gather
 copy between buffers, the finite check of values that cross units. A unit with compiled code of its
@@ -125,6 +129,10 @@ def _finite_op(ctx, n):
     return 0
 
 
+def _python_op(ctx, n):
+    return 1  # always back to Python, whose handler runs the op
+
+
 @functools.cache
 def cfunc_address(pyfunc: Callable) -> int:
     """The C address of ``pyfunc`` compiled as an op (``OP_SIG``), compiled once per process (and
@@ -150,7 +158,8 @@ def copy(src: np.ndarray, sidx: np.ndarray, dst: np.ndarray, didx: np.ndarray) -
         raise TypeError(f"no compiled copy from {src.dtype} to {dst.dtype}")
     si = np.ascontiguousarray(sidx, dtype=np.int64)
     di = np.ascontiguousarray(didx, dtype=np.int64)
-    if len(si) != len(di) or (len(si) and (si.max() >= len(src) or di.max() >= len(dst) or min(si.min(), di.min()) < 0)):
+    inside = not len(si) or (si.max() < len(src) and di.max() < len(dst) and min(si.min(), di.min()) >= 0)
+    if len(si) != len(di) or not inside:
         raise IndexError("copy indices out of the buffers' bounds")
     fn = _copy_f64_op if src.dtype == np.float64 else _copy_i32_op
     return NativeOp(cfunc_address(fn), context(src.ctypes.data, si.ctypes.data, len(si), dst.ctypes.data,
@@ -209,20 +218,29 @@ class Program:
         self.fns = np.array([o.fn for o in self.ops], dtype=np.int64)
         self.ctxs = np.array([o.ctx.ctypes.data for o in self.ops], dtype=np.int64)
         self.out = np.zeros(3, dtype=np.int64)
+        self._out = self.out.tolist
         self._run = entry_point(_run, "int64(intp, intp, int64, int64, int64, int64, int64, intp)")
+        # the addresses once (ndarray.ctypes builds an object per access: microseconds per call)
+        self._args = (self.fns.ctypes.data, self.ctxs.ctypes.data, len(self.ops), self.n_unit_ops)
+        self._aout = self.out.ctypes.data
 
-    def run(self, n: int, stop: int, j0: int) -> tuple[int, int, int] | None:
-        """Run from step n (op j0) to stop; None when stop was reached, else (n, j, value) of the op
+    def run(self, n: int, stop: int, j0: int) -> list[int] | None:
+        """Run from step n (op j0) to stop; None when stop was reached, else [n, j, value] of the op
         that stopped the loop."""
-        if self._run(self.fns.ctypes.data, self.ctxs.ctypes.data, len(self.ops), self.n_unit_ops, n, stop, j0,
-                     self.out.ctypes.data) == 0:
+        afns, actxs, n_ops, n_unit_ops = self._args
+        if self._run(afns, actxs, n_ops, n_unit_ops, n, stop, j0, self._aout) == 0:
             return None
-        return int(self.out[0]), int(self.out[1]), int(self.out[2])
+        return self._out()
+
+
+def in_python(op: Callable[[], None]) -> NativeOp:
+    """An op without a compiled form, in the compiled loop: it hands control back to Python, whose
+    handler calls ``op`` (the Exudyn body's step between the compiled exchange around it)."""
+    return NativeOp(cfunc_address(_python_op), context(0), lambda _value: op())
 
 
 def native_of(op: Callable) -> tuple[NativeOp, ...] | None:
-    """The compiled form a per-step callable declares (``op.native``), or None."""
-    nat = getattr(op, "native", None)
-    if nat is None:
-        return None
-    return tuple(nat)
+    """The compiled form a per-step callable declares (``op.native()``), or None."""
+    make = getattr(op, "native", None)
+    ops = None if make is None else make()
+    return None if ops is None else tuple(ops)

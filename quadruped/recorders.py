@@ -96,7 +96,7 @@ def _nothing() -> None:
     """The contacts' getter when the master publishes them already."""
 
 
-_nothing.native = ()
+_nothing.native = lambda: ()
 
 
 def wrap_2pi(x):
@@ -220,11 +220,14 @@ class LandingRecorder(Stopper):
     def _with_native(self, hook, view: RunView, getters, scan_args, keep):
         """The hook with its compiled form (cosim.native): its getters, then the scan, whose landing
         mask (when not 0) the master hands to ``_record`` at the step the Python hook would."""
-        nats = [native.native_of(g) for g in getters]
-        if all(n is not None for n in nats):
+        def compiled():
+            nats = [native.native_of(g) for g in getters]
+            if any(n is None for n in nats):
+                return None
             scan = native.NativeOp(native.cfunc_address(_scan_op), native.context(*scan_args),
                                    lambda mask: self._record(view, mask), keep)
-            hook.native = tuple(op for n in nats for op in n) + (scan,)
+            return tuple(op for n in nats for op in n) + (scan,)
+        hook.native = compiled
         return hook
 
     def _aep(self) -> float:

@@ -198,8 +198,10 @@ def test_twin_refuses_a_changed_tree_and_runs_many_steps_in_one_call(monkeypatch
     np.testing.assert_allclose(M, tw.td.mass_matrix(tw.coordinates()[0]), rtol=0, atol=1e-14)
 
 
-def _closed_loop(compiled: bool, scheme: str = "gauss-seidel", steps: int = 15000, extra: str = ""):
-    """The quick trot with the twin through the master, in its compiled loop or its Python loop."""
+def _closed_loop(compiled: bool, scheme: str = "gauss-seidel", steps: int = 15000, extra: str = "",
+                 body: str = "body_numba:BodyUnit"):
+    """The quick trot with the twin (or ``body``) through the master, in its compiled loop or its
+    Python loop."""
     sys.path.insert(0, str(ROOT / "bench"))
     from bench_run import study_text
     from cosim.master import Master
@@ -207,7 +209,7 @@ def _closed_loop(compiled: bool, scheme: str = "gauss-seidel", steps: int = 1500
     from quadruped.recorders import LandingRecorder
     from quadruped.study import load_study
     path = ROOT / "studies" / "trot.toml"
-    cfg = load_study(path, quick=True, text=study_text(path, "body_numba:BodyUnit", extra)).runs()[0]
+    cfg = load_study(path, quick=True, text=study_text(path, body, extra)).runs()[0]
     rec = LandingRecorder()
     m = Master(build_system(cfg), H, scheme, [rec], compiled=compiled)
     res = m.run(steps)
@@ -215,13 +217,16 @@ def _closed_loop(compiled: bool, scheme: str = "gauss-seidel", steps: int = 1500
 
 
 @pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
-def test_the_masters_compiled_loop_gives_the_twin_the_python_loops_bits(scheme):
+@pytest.mark.parametrize("body", ["body_numba:BodyUnit", "body_exudyn:BodyUnit"])
+def test_the_masters_compiled_loop_gives_the_python_loops_bits(body, scheme):
     """cosim.native runs the same ops on the same buffers: the state, the landing rows (recorded in
-    Python at the steps the compiled loop hands back) and the step counts are identical."""
-    (mp, rp, ep), (mc, rc, ec) = _closed_loop(False, scheme), _closed_loop(True, scheme)
+    Python at the steps the compiled loop hands back) and the step counts are identical; the Exudyn
+    body's step runs in Python from the compiled loop, the exchange around it compiled."""
+    (mp, rp, ep), (mc, rc, ec) = (_closed_loop(c, scheme, body=body) for c in (False, True))
     assert not mp.ran_compiled and mc.ran_compiled
     assert rp.status == rc.status and rp.steps == rc.steps == 15000
-    assert np.array_equal(mp.units["body"].X, mc.units["body"].X)
+    for a, b in zip(mp.units["body"].coordinates(), mc.units["body"].coordinates()):
+        assert np.array_equal(a, b)
     assert len(ec) >= 8 and ep.equals(ec)
     assert mc.units["controller"].n == mc.units["body"].n == 15000
 

@@ -30,15 +30,16 @@ class EveryK(Observer):
             n = view.n
             if n % k == 0:
                 record(1 + n // k)
-        hook.native = (every_op(k, record),)
+        hook.native = lambda: (every_op(k, record),)
         return hook
 
     def on_period(self, view):
         self.periods.append((view.n, view.get("b", "y")))
 
 
-def loop(compiled: bool, scheme: str, fail_at: int = -1, nan_at: int = -1, steps: int = 200, mock=False):
-    a = CompiledMock("a", fail_at=fail_at, nan_at=nan_at)
+def loop(compiled: bool, scheme: str, fail_at: int = -1, nan_at: int = -1, steps: int = 200, mock=False,
+         a_in_python=False):
+    a = CompiledMock("a", fail_at=fail_at, nan_at=nan_at, compiled=not a_in_python)
     b = MockUnit("b", inputs={"u": VarType.REAL}, outputs={"y": VarType.REAL},
                  step_fn=lambda i, o, p, n: o.__setitem__("y", i["u"] - 3.0)) if mock else CompiledMock("b")
     s = System({"a": a, "b": b}, [Connection("a.y", "b.u"), Connection("b.y", "a.u")])
@@ -74,7 +75,20 @@ def test_a_non_finite_output_is_named_by_both_loops():
     assert "output 'y'" in rc.reason and "t = 0.0056 s" in rc.reason
 
 
-def test_one_op_without_a_compiled_form_keeps_the_python_loop():
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_one_step_in_python_runs_from_the_compiled_loop(scheme):
+    """Unit a's step has no compiled form (as the Exudyn body's): the loop hands it to Python each
+    step, the exchange around it stays compiled, and nothing changes, a failure of it included."""
+    (mp, rp, op), (mc, rc, oc) = (loop(c, scheme, a_in_python=True) for c in (False, True))
+    assert mc.ran_compiled and rc.steps == rp.steps == 200
+    assert np.array_equal(mp.units["a"].X, mc.units["a"].X) and np.array_equal(mp.units["b"].X, mc.units["b"].X)
+    assert op.rows == oc.rows and op.periods == oc.periods
+    (_, rp, _), (mc, rc, _) = (loop(c, scheme, fail_at=37, a_in_python=True) for c in (False, True))
+    assert rc.status is RunStatus.FAILED and rc.reason == rp.reason and rc.steps == rp.steps == 37
+    assert mc.units["a"].state is UnitState.FAILED and mc.units["a"].n == 37
+
+
+def test_more_ops_without_a_compiled_form_keep_the_python_loop():
     (mp, rp, op), (mc, rc, oc) = loop(False, "gauss-seidel", mock=True), loop(True, "gauss-seidel", mock=True)
     assert not mc.ran_compiled
     assert np.array_equal(mp.units["a"].X, mc.units["a"].X) and op.rows == oc.rows

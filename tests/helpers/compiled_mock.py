@@ -67,7 +67,7 @@ class CompiledMock(Unit):
 
         def getter():
             out[0] = X[0]
-        getter.native = (native.copy(X, np.array([0]), out, np.array([0])),)
+        getter.native = lambda: (native.copy(X, np.array([0]), out, np.array([0])),)
         return getter
 
     def _make_setter_impl(self, vs, buf):
@@ -75,7 +75,7 @@ class CompiledMock(Unit):
 
         def setter():
             X[1] = buf[0]
-        setter.native = (native.copy(buf, np.array([0]), X, np.array([1])),)
+        setter.native = lambda: (native.copy(buf, np.array([0]), X, np.array([1])),)
         return setter
 
 
