@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -241,15 +242,20 @@ def main(argv=None) -> int:
                 if warm:  # both workers of the pool started and warmed before the clock
                     with tempfile.TemporaryDirectory() as d:
                         _study_runs(short_runs_study(Path(d), n=2), False, Path(d) / "w", serial=False, workers=2)
-                walls = {1: float("inf"), 2: float("inf")}
-                for w in (1, 2, 2, 1) if warm else (1, 2):  # warm: best of 2 each, interleaved
+                walls, busy = {1: [], 2: []}, []
+                for w in (1, 2) * (3 if warm else 1):  # warm: 3 pairs, interleaved (this VM's speed drifts)
                     with tempfile.TemporaryDirectory() as d:
-                        wall, _ = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
-                                              serial=False, workers=w)
-                    walls[w] = min(walls[w], wall)
-                state = "both workers warm, best of 2" if warm else "the second worker started within the clock"
-                print(f"  {label} on the local pool ({state}): 1 worker {walls[1]:.1f} s, 2 workers "
-                      f"{walls[2]:.1f} s -> speed-up {walls[1] / walls[2]:.2f}x")
+                        wall, runs = _study_runs(studies / "fig5_waist_stiffness.toml", quick, Path(d) / "o",
+                                                 serial=False, workers=w)
+                    walls[w].append(wall)
+                    if w == 2:
+                        busy.append(float(runs["wall_time_s"].sum()) / wall)
+                med = {w: statistics.median(v) for w, v in walls.items()}
+                pairs = [a / b for a, b in zip(walls[1], walls[2])]
+                state = "both workers warm, 3 interleaved pairs" if warm else "the second worker started within the clock"
+                print(f"  {label} on the local pool ({state}): 1 worker {med[1]:.1f} s, 2 workers {med[2]:.1f} s "
+                      f"(medians) -> speed-up {med[1] / med[2]:.2f}x (pairs: {', '.join(f'{x:.2f}' for x in pairs)}); "
+                      f"on 2 workers the runs' walls sum to {statistics.median(busy):.2f}x the study's wall")
     if not a.skip_short:
         with tempfile.TemporaryDirectory() as d:
             p = short_runs_study(Path(d))
