@@ -96,28 +96,30 @@ def _fmi_do_step_op(ctx, n):
     return 0 if st <= 1 else st
 
 
-def _copy_f64_op(ctx, n):
-    c = i64_block(ctx, 5)  # src, sidx, count, dst, didx
+@numba.njit(cache=True, inline="always")
+def _gather(c, src, dst):
+    """dst[didx[k]] = src[sidx[k]] for the context c = [src, sidx, count, dst, didx]."""
     m = c[2]
-    src = numba.carray(as_voidptr(c[0]), (1 << 30,), np.float64)
-    dst = numba.carray(as_voidptr(c[3]), (1 << 30,), np.float64)
     si = numba.carray(as_voidptr(c[1]), (m,), np.int64)
     di = numba.carray(as_voidptr(c[4]), (m,), np.int64)
     for k in range(m):
         dst[di[k]] = src[si[k]]
     return 0
+
+
+_ANY = (1 << 30,)  # the buffers' lengths are not needed: copy() checked the indices against them
+
+
+def _copy_f64_op(ctx, n):
+    c = i64_block(ctx, 5)
+    f64 = np.float64
+    return _gather(c, numba.carray(as_voidptr(c[0]), _ANY, f64), numba.carray(as_voidptr(c[3]), _ANY, f64))
 
 
 def _copy_i32_op(ctx, n):
     c = i64_block(ctx, 5)
-    m = c[2]
-    src = numba.carray(as_voidptr(c[0]), (1 << 30,), np.int32)
-    dst = numba.carray(as_voidptr(c[3]), (1 << 30,), np.int32)
-    si = numba.carray(as_voidptr(c[1]), (m,), np.int64)
-    di = numba.carray(as_voidptr(c[4]), (m,), np.int64)
-    for k in range(m):
-        dst[di[k]] = src[si[k]]
-    return 0
+    i32 = np.int32
+    return _gather(c, numba.carray(as_voidptr(c[0]), _ANY, i32), numba.carray(as_voidptr(c[3]), _ANY, i32))
 
 
 def _finite_op(ctx, n):
