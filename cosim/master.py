@@ -361,7 +361,7 @@ class Master:
             return None
         return native.Program(unit_ops, hook_ops, step_index)
 
-    #: most steps per compiled call (about a second of wall time for a fast body: Ctrl-C is seen)
+    #: most steps per compiled call (0.2 s of wall time for the twin: Ctrl-C is seen between calls)
     _NATIVE_CHUNK = 20000
 
     def _run_compiled(self, program: native.Program, stop: int) -> None:
