@@ -11,6 +11,10 @@ Cases (all in one invocation, so that only ratios are compared):
   the compiled twin (body_numba, the default contact mode), chosen in the study file's text as a
   user would (`[body] type = ...`, `[body.parameters] contact_mode = ...`); FMU exchange, master
   and observers included. The twin's speed-up over the Exudyn default is printed too.
+* **interleaved**: the quick trot with each body (from 2 s on, the study's observers) and the bare
+  tree, prepared side by side in the run process and stepped in turn in blocks of 2000 steps: the
+  median block of each, and from them the ratios, steady where single runs are not (this VM's
+  speed drifts by up to 2x from one second to the next).
 * **bare tree**: the same Exudyn tree, RK4 at 0.1 ms, with no force user function, stepped in the
   *same child process* right before and after the runs (CPU µs per step). The headline is the
   ratio real run / bare tree.
@@ -138,6 +142,49 @@ def loops_us(seconds: float = 3.0, emit=None) -> tuple[float, float]:
     return best[False], best[True]
 
 
+def interleaved_us(blocks: int = 40, block_steps: int = 2000, emit=None) -> dict[str, float]:
+    """CPU µs per step of the quick trot for every body of BODIES and the bare tree, each a run
+    prepared in this process (the study's own observers, 2 s in first), stepped in turn for
+    ``blocks`` blocks of ``block_steps`` steps: the median block of each. This VM's speed drifts by
+    up to 2x between seconds, so only blocks measured side by side give steady ratios."""
+    import statistics
+    from body_exudyn import BodyUnit
+    from cosim.master import Master
+    from cosim.run import build_observers, build_system
+    from quadruped.study import load_study
+    path = ROOT / "studies" / "trot.toml"
+    steppers = {}
+    for label, body in BODIES.items():
+        cfg = load_study(path, quick=True, text=study_text(path, *body)).runs()[0]
+        m = Master(build_system(cfg), H, cfg.scheme, build_observers(cfg))
+        m.initialize()
+        m.run(20000)
+        steppers[label] = (lambda m=m: m.run(block_steps))
+    u = BodyUnit(contact_on=0.0, gravity=0.0, hip_height0=0.5)  # the bare tree of bare_tree_us
+    u.initialize(H)
+    tree = u.model
+    tree.mbs.SetObjectParameter(tree.oTree, "forceUserFunction", 0)
+    for v in ("jointForceVector", "jointPositionOffsetVector", "jointVelocityOffsetVector", "jointPControlVector",
+              "jointDControlVector"):
+        tree.mbs.SetObjectParameter(tree.oTree, v, [])
+    tree.mbs.Assemble()
+    tree.solver.InitializeSolver(tree.mbs, tree.ss)
+    k = [0]
+
+    def bare():
+        for _ in range(block_steps):
+            k[0] += 1
+            tree.step(k[0])
+    steppers["bare tree"] = bare
+    times = {label: [] for label in steppers}
+    for _ in range(blocks):
+        for label, step in steppers.items():
+            t = time.process_time()
+            step()
+            times[label].append((time.process_time() - t) / block_steps * 1e6)
+    return {label: statistics.median(v) for label, v in times.items()}
+
+
 # ---------------------------------------------------------------- the cases
 
 def study_text(path: Path, body_type: str = "", body_params: str = "") -> str:
@@ -223,6 +270,11 @@ def main(argv=None) -> int:
                   f"{r['cpu_us_per_step'] / r['bare_us']:.2f}; start-up {r['startup_s']:.2f} s")
         print(f"  {name:12s} the twin is {cost[default] / cost['twin (body_numba)']:.2f}x faster than the Exudyn default "
               f"({default}), {cost['exudyn step'] / cost['twin (body_numba)']:.2f}x than 'exudyn step'")
+    med = shared_child().call("bench_run:interleaved_us")
+    print("  quick trot from 2 s on, the bodies and the bare tree stepped in turn (median of 40 blocks of 2000 "
+          "steps, CPU us/step): " + ", ".join(f"{k} {v:.1f} ({v / med['bare tree']:.2f})" for k, v in med.items()))
+    print(f"  interleaved: the twin is {med[default] / med['twin (body_numba)']:.2f}x faster than the Exudyn default "
+          f"({default}), {med['exudyn step'] / med['twin (body_numba)']:.2f}x than 'exudyn step'")
     motion = {}
     for label in ("motion = false", "motion = true") * 2:
         r = real_runs(studies / "trot.toml", True, record=label)
