@@ -8,6 +8,8 @@ point, which skips both.
 
 * :func:`fmi_get_set` / :func:`fmi_do_step`: an FMI 2.0 ``fmi2Get*``/``fmi2Set*`` or
   ``fmi2DoStep`` through its C function pointer;
+* :func:`call_getset` / :func:`call_dostep`: the same two FMI calls as intrinsics, for other
+  compiled code (cosim.native's ops);
 * :func:`first_nonfinite_at`: the first NaN or infinity of a float64 buffer;
 * :func:`entry_point`: the entry point of any such numba function (or the dispatcher itself when
   this numba has no entry point: slower, same results).
@@ -30,7 +32,7 @@ def as_voidptr(typingctx, addr):
 
 
 @intrinsic
-def _call_getset(typingctx, fn, comp, vr, n, buf):
+def call_getset(typingctx, fn, comp, vr, n, buf):
     """int32 fn(void* comp, const unsigned* vr, size_t n, void* buf): fmi2GetReal and its kin."""
     def codegen(context, builder, signature, args):
         vp = ir.IntType(8).as_pointer()
@@ -42,7 +44,7 @@ def _call_getset(typingctx, fn, comp, vr, n, buf):
 
 
 @intrinsic
-def _call_dostep(typingctx, fn, comp, t, h, flag):
+def call_dostep(typingctx, fn, comp, t, h, flag):
     """int32 fn(void* comp, double t, double h, int32 noSetFMUStatePriorToCurrentPoint): fmi2DoStep."""
     def codegen(context, builder, signature, args):
         vp = ir.IntType(8).as_pointer()
@@ -54,13 +56,13 @@ def _call_dostep(typingctx, fn, comp, t, h, flag):
 
 @numba.njit(cache=True)
 def _fmi_get_set(fn, comp, vr, n, buf):
-    return _call_getset(fn, comp, vr, n, buf)
+    return call_getset(fn, comp, vr, n, buf)
 
 
 @numba.njit(cache=True)
 def _fmi_do_step(fn, comp, n, h):
     """fmi2DoStep(comp, n h, h, true): the communication point from the integer step count."""
-    return _call_dostep(fn, comp, n * h, h, 1)
+    return call_dostep(fn, comp, n * h, h, 1)
 
 
 @numba.njit(cache=True)

@@ -131,7 +131,8 @@ class ManipulatorView(RunView):
 class Observer:
     """Watches a run through a read-only :class:`RunView`. ``period`` > 0: ``on_period`` is called every
     ``period`` steps. ``step_hook(view)`` returns a zero-argument callable run after every macro step,
-    or None; keep it cheap."""
+    or None; keep it cheap, and give it a compiled form (its ``native``, cosim.native) so that the
+    master's compiled loop need not return to Python for it every step."""
 
     period: int = 0
 

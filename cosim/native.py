@@ -39,7 +39,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from .ccall import _call_dostep, _call_getset, as_voidptr, entry_point
+from .ccall import as_voidptr, call_dostep, call_getset, entry_point
 
 #: the op signature: int64 fn(intp ctx, int64 n)
 OP_SIG = types.int64(types.intp, types.int64)
@@ -85,14 +85,14 @@ def f64_at(ctx, k):
 
 def _fmi_get_set_op(ctx, n):
     c = i64_block(ctx, 5)  # fn, comp, vr, n, buf
-    st = _call_getset(c[0], c[1], c[2], c[3], c[4])
+    st = call_getset(c[0], c[1], c[2], c[3], c[4])
     return 0 if st <= 1 else st  # fmi2Warning goes on, like the Python getter
 
 
 def _fmi_do_step_op(ctx, n):
     c = i64_block(ctx, 2)  # fn, comp; slot 2: h
     h = f64_at(ctx, 2)
-    st = _call_dostep(c[0], c[1], n * h, h, 1)  # t = n h: the communication point from the step count
+    st = call_dostep(c[0], c[1], n * h, h, 1)  # t = n h: the communication point from the step count
     return 0 if st <= 1 else st
 
 
