@@ -55,9 +55,9 @@ BODIES = {"exudyn stage": ("", "contact_mode = 0"), "exudyn step": ("", "contact
 
 # ---------------------------------------------------------------- measured inside the run process
 
-def bare_tree_us(steps: int = 20000, emit=None) -> float:
-    """CPU µs per step of the body's Exudyn tree with no forces: no user function, no built-in PD
-    (empty control and offset vectors), no contact."""
+def bare_tree():
+    """The body unit whose Exudyn tree has no forces: no user function, no built-in PD (empty
+    control and offset vectors), no contact (``.model.step(k)`` advances it to k h)."""
     from body_exudyn import BodyUnit
     u = BodyUnit(contact_on=0.0, gravity=0.0, hip_height0=0.5)
     u.initialize(H)
@@ -68,6 +68,13 @@ def bare_tree_us(steps: int = 20000, emit=None) -> float:
         m.mbs.SetObjectParameter(m.oTree, v, [])
     m.mbs.Assemble()
     m.solver.InitializeSolver(m.mbs, m.ss)
+    return u
+
+
+def bare_tree_us(steps: int = 20000, emit=None) -> float:
+    """CPU µs per step of the bare tree (:func:`bare_tree`)."""
+    u = bare_tree()
+    m = u.model
     for k in range(1, 2001):  # warm
         m.step(k)
     t = time.process_time()
@@ -147,8 +154,6 @@ def interleaved_us(blocks: int = 40, block_steps: int = 2000, emit=None) -> dict
     prepared in this process (the study's own observers, 2 s in first), stepped in turn for
     ``blocks`` blocks of ``block_steps`` steps: the median block of each. This VM's speed drifts by
     up to 2x between seconds, so only blocks measured side by side give steady ratios."""
-    import statistics
-    from body_exudyn import BodyUnit
     from cosim.master import Master
     from cosim.run import build_observers, build_system
     from quadruped.study import load_study
@@ -160,15 +165,8 @@ def interleaved_us(blocks: int = 40, block_steps: int = 2000, emit=None) -> dict
         m.initialize()
         m.run(20000)
         steppers[label] = (lambda m=m: m.run(block_steps))
-    u = BodyUnit(contact_on=0.0, gravity=0.0, hip_height0=0.5)  # the bare tree of bare_tree_us
-    u.initialize(H)
-    tree = u.model
-    tree.mbs.SetObjectParameter(tree.oTree, "forceUserFunction", 0)
-    for v in ("jointForceVector", "jointPositionOffsetVector", "jointVelocityOffsetVector", "jointPControlVector",
-              "jointDControlVector"):
-        tree.mbs.SetObjectParameter(tree.oTree, v, [])
-    tree.mbs.Assemble()
-    tree.solver.InitializeSolver(tree.mbs, tree.ss)
+    unit = bare_tree()
+    tree = unit.model
     k = [0]
 
     def bare():
